@@ -1,0 +1,50 @@
+# edf_ros: `make setup` prepares everything in the repo (idempotent),
+# `make test` runs lint and the whole suite, `make demo` runs the main job.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMPS := $(VENV)/.stamps
+# Every process that starts rclpy here stays on loopback, in a domain of its own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 1 )))
+
+INTERFACE_SOURCES := $(shell find edf_interfaces -type f 2>/dev/null)
+
+.PHONY: setup test lint demo clean
+
+setup: $(STAMPS)/deps $(STAMPS)/interfaces $(STAMPS)/editable
+
+$(STAMPS)/venv:
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "edf_ros needs Python >= 3.11")'
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	@touch $(VENV)/COLCON_IGNORE   # never let colcon crawl the wheels' package.xml files
+	@mkdir -p $(STAMPS) && touch $@
+
+$(STAMPS)/deps: requirements.txt constraints.txt $(STAMPS)/venv
+	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
+	$(PY) tools/fix_ros_wheel_cmake.py
+	@touch $@
+
+$(STAMPS)/interfaces: $(INTERFACE_SOURCES) tools/build_interfaces.sh $(STAMPS)/deps
+	tools/build_interfaces.sh
+	@touch $@
+
+$(STAMPS)/editable: setup.py setup.cfg package.xml $(STAMPS)/deps
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $@
+
+lint: setup
+	$(VENV)/bin/ruff check edf_ros test tools
+	$(VENV)/bin/ruff format --check edf_ros test tools
+
+test: setup lint
+	$(VENV)/bin/pytest
+
+demo: setup
+	@echo "make demo: the end-to-end ROS demo lands with the nodes issue (#6); not available yet." >&2
+	@exit 1
+
+clean:
+	rm -rf build install log $(VENV)
