@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -125,7 +126,7 @@ class PointCloud:
                 return PointCloud(data["xyz"], data["rgb"], str(data["frame_id"]))
         except PointCloudError:
             raise
-        except (OSError, KeyError, ValueError, EOFError) as error:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
             raise PointCloudError(f"{path}: not a readable point cloud file ({error})") from error
 
 

@@ -123,8 +123,16 @@ def matrix_to_quaternion(rotation: Tensor) -> Tensor:
     )
     roots = squares.clamp_min(0).sqrt()  # 2*|q_i|
     # Each candidate is the quaternion scaled by 4*q_i, computed from off-diagonals.
-    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
-    s21, s02, s10 = m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] + m[..., 0, 1]
+    d21, d02, d10 = (
+        m[..., 2, 1] - m[..., 1, 2],
+        m[..., 0, 2] - m[..., 2, 0],
+        m[..., 1, 0] - m[..., 0, 1],
+    )
+    s21, s02, s10 = (
+        m[..., 2, 1] + m[..., 1, 2],
+        m[..., 0, 2] + m[..., 2, 0],
+        m[..., 1, 0] + m[..., 0, 1],
+    )
     candidates = torch.stack(
         (
             torch.stack((squares[..., 0], s10, s02, d21), dim=-1),
@@ -201,7 +209,9 @@ def so3_log(rotation: Tensor) -> Tensor:
     theta = 2.0 * torch.atan2(sin_half, w)
     small = sin_half < _SMALL_ANGLE
     # theta / sin(theta/2) -> 2 (1 + theta^2/24) as theta -> 0
-    scale = torch.where(small, 2.0 / w.clamp_min(_eps(w.dtype)), theta / sin_half.clamp_min(1e-300))
+    scale = torch.where(
+        small, 2.0 / w.clamp_min(_eps(w.dtype)), theta / sin_half.clamp_min(1e-300)
+    )
     return vec * scale[..., None]
 
 
@@ -214,9 +224,9 @@ def perturb_rotation(
     rotation: Tensor, scale_rad: float, generator: torch.Generator | None = None
 ) -> Tensor:
     """Right-multiply by ``exp(scale * N(0, I))``: isotropic Gaussian noise in the body frame."""
-    noise = torch.randn(
-        rotation.shape[:-2] + (3,), generator=generator, dtype=rotation.dtype
-    ).to(rotation.device)
+    noise = torch.randn(rotation.shape[:-2] + (3,), generator=generator, dtype=rotation.dtype).to(
+        rotation.device
+    )
     return rotation @ so3_exp(scale_rad * noise)
 
 
@@ -318,9 +328,9 @@ def perturb_transform(
 ) -> Tensor:
     """Gaussian noise on both parts: body-frame rotation noise, world-frame translation noise."""
     rotation, translation = transform_to_rt(transform)
-    noise = torch.randn(
-        translation.shape, generator=generator, dtype=transform.dtype
-    ).to(transform.device)
+    noise = torch.randn(translation.shape, generator=generator, dtype=transform.dtype).to(
+        transform.device
+    )
     return transform_from_rt(
         perturb_rotation(rotation, rotation_scale_rad, generator),
         translation + translation_scale * noise,
