@@ -1,0 +1,40 @@
+# SE(3) sampling schedules (edf_ros.sampling.SamplerConfig; every field is documented there).
+# Select one by section name: `default` (fast, used by the nodes and `edf infer`) or `paper`.
+
+default:
+  num_chains: 100
+  temperature: 1.0
+  mh_steps: 100
+  mh_rotation_std_rad: 0.785   # 45 deg
+  mh_translation_std_m: 0.05
+  resample: true               # sharpens toward the lowest-energy chains (p^2), for inference
+  langevin_steps: 50
+  langevin_rotation_dt: 0.001
+  langevin_translation_dt: 1.0e-5
+  langevin_max_rotation_step_rad: 0.2
+  langevin_max_translation_step_m: 0.02
+  refine_steps: 30
+  refine_rotation_lr: 0.02
+  refine_translation_lr: 0.002
+  merge_translation_m: 0.01
+  merge_angle_rad: 0.262       # 15 deg
+
+# The published EDF schedule (Ryu et al. 2023, appendix; ../shared/FACTS.md):
+# 100 chains, 1,000 MH steps, 300 Langevin steps, 100 refinement steps.
+paper:
+  num_chains: 100
+  temperature: 1.0
+  mh_steps: 1000
+  mh_rotation_std_rad: 0.785
+  mh_translation_std_m: 0.05
+  resample: true
+  langevin_steps: 300
+  langevin_rotation_dt: 0.001
+  langevin_translation_dt: 1.0e-5
+  langevin_max_rotation_step_rad: 0.2
+  langevin_max_translation_step_m: 0.02
+  refine_steps: 100
+  refine_rotation_lr: 0.02
+  refine_translation_lr: 0.002
+  merge_translation_m: 0.01
+  merge_angle_rad: 0.262

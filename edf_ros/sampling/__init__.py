@@ -1,0 +1,19 @@
+"""SE(3) sampling of poses from an energy: MH, Langevin, refinement, mode merging."""
+
+from edf_ros.sampling.config import SamplerConfig
+from edf_ros.sampling.sampler import (
+    EnergyFn,
+    SampleResult,
+    merge_poses,
+    quaternion_rate_matrix,
+    sample_poses,
+)
+
+__all__ = [
+    "EnergyFn",
+    "SampleResult",
+    "SamplerConfig",
+    "merge_poses",
+    "quaternion_rate_matrix",
+    "sample_poses",
+]

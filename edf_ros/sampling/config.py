@@ -1,0 +1,64 @@
+"""Sampling schedules. Defaults live in config/sampling.yaml (fast default and the paper's)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["SamplerConfig"]
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """Schedule of the SE(3) sampler: Metropolis-Hastings, then Langevin, then refinement."""
+
+    num_chains: int = 100
+    """Chains run in parallel, started Haar-uniform in rotation, uniform in the box."""
+    temperature: float = 1.0
+    """Target density exp(-E / temperature)."""
+    mh_steps: int = 100
+    """Metropolis-Hastings steps per chain (exploration)."""
+    mh_rotation_std_rad: float = math.radians(45.0)
+    """Std of the body-frame rotation-vector proposal, radians."""
+    mh_translation_std_m: float = 0.05
+    """Std of the body-frame Gaussian translation proposal, metres."""
+    resample: bool = True
+    """After MH, resample chains in proportion to exp(-E / temperature)."""
+    langevin_steps: int = 50
+    """Langevin steps per chain, on (quaternion, translation)."""
+    langevin_rotation_dt: float = 1e-3
+    """Langevin step size for the rotation (rad^2 per unit energy gradient)."""
+    langevin_translation_dt: float = 1e-5
+    """Langevin step size for the translation (m^2 per unit energy gradient)."""
+    langevin_max_rotation_step_rad: float = 0.2
+    """Clip each Langevin rotation step to this angle (the paper clips by gradient norm)."""
+    langevin_max_translation_step_m: float = 0.02
+    """Clip each Langevin translation step to this length."""
+    refine_steps: int = 30
+    """Noise-free Adam steps on the energy, from the Langevin samples."""
+    refine_rotation_lr: float = 0.02
+    """Adam learning rate for the rotation vector, radians."""
+    refine_translation_lr: float = 0.002
+    """Adam learning rate for the translation, metres."""
+    merge_translation_m: float = 0.01
+    """Poses closer than this in translation and ``merge_angle_rad`` in rotation are merged."""
+    merge_angle_rad: float = math.radians(15.0)
+    """Rotation threshold for merging near-duplicate poses."""
+
+    def __post_init__(self) -> None:
+        counts = ("num_chains", "mh_steps", "langevin_steps", "refine_steps")
+        for name in counts:
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        if self.num_chains < 1:
+            raise ValueError("num_chains must be at least 1")
+        positive = (
+            "temperature", "mh_rotation_std_rad", "mh_translation_std_m", "langevin_rotation_dt",
+            "langevin_translation_dt", "langevin_max_rotation_step_rad",
+            "langevin_max_translation_step_m", "refine_rotation_lr", "refine_translation_lr",
+            "merge_translation_m", "merge_angle_rad",
+        )  # fmt: skip
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")

@@ -1,0 +1,231 @@
+"""Sampling poses g ~ exp(-E(g) / T) on SE(3) (EDF paper, appendix A.b).
+
+Three stages, all chains batched:
+
+1. Metropolis-Hastings from Haar-uniform rotations and uniform translations,
+   with symmetric body-frame proposals (so the acceptance ratio is the energy
+   ratio alone), then resampling by energy;
+2. Langevin dynamics in the (quaternion, translation) parametrization: the
+   quaternion moves along the natural gradient ``q <- normalize(q + 1/2 L(q) dw)``
+   where ``L(q)`` maps body angular velocity to the quaternion derivative;
+3. optional noise-free refinement (Adam) of each chain's pose.
+
+Then poses are ranked by energy and near-duplicates merged, so a caller sees
+distinct modes with how many chains ended in each.
+
+Proposals and Langevin noise are drawn in the body frame: moving the
+chains' initial distribution by a rigid transform moves the whole run by it
+for the same random numbers (left equivariance of the sampler itself).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from torch import Tensor
+
+from edf_ros.geometry import (
+    geodesic_angle,
+    matrix_to_quaternion,
+    quaternion_to_matrix,
+    random_transform,
+    so3_exp,
+    transform_from_rt,
+    transform_to_rt,
+)
+from edf_ros.sampling.config import SamplerConfig
+
+__all__ = ["EnergyFn", "SampleResult", "merge_poses", "quaternion_rate_matrix", "sample_poses"]
+
+EnergyFn = Callable[[Tensor], Tensor]
+"""Maps poses ``(B, 4, 4)`` to energies ``(B,)``; differentiable in the poses."""
+
+
+@dataclass
+class SampleResult:
+    """Ranked, merged poses.
+
+    Attributes:
+        poses: (K, 4, 4) distinct poses, lowest energy first.
+        energies: (K,) their energies.
+        counts: (K,) how many chains were merged into each pose.
+        chain_poses: (C, 4, 4) every chain's final pose, before merging.
+        chain_energies: (C,) their energies.
+        timings: seconds spent per stage ('mh', 'langevin', 'refine', 'merge').
+    """
+
+    poses: Tensor
+    energies: Tensor
+    counts: Tensor
+    chain_poses: Tensor
+    chain_energies: Tensor
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def quaternion_rate_matrix(q: Tensor) -> Tensor:
+    """``L(q) (..., 4, 3)`` with ``dq/dt = 1/2 L(q) omega`` for body angular velocity omega.
+
+    For (x, y, z, w) quaternions this is the matrix of ``q * (omega, 0)``.
+    """
+    x, y, z, w = q.unbind(-1)
+    rows = (w, -z, y, z, w, -x, -y, x, w, -x, -y, -z)
+    return torch.stack(rows, dim=-1).reshape(q.shape[:-1] + (4, 3))
+
+
+def _randn(shape, generator, like: Tensor) -> Tensor:
+    return torch.randn(shape, generator=generator, dtype=like.dtype).to(like.device)
+
+
+def _metropolis_hastings(energy_fn, poses, config, generator):
+    with torch.no_grad():
+        energies = energy_fn(poses)
+        for _ in range(config.mh_steps):
+            rotation, translation = transform_to_rt(poses)
+            d_rot = so3_exp(
+                config.mh_rotation_std_rad * _randn(translation.shape, generator, poses)
+            )
+            d_trans = config.mh_translation_std_m * _randn(translation.shape, generator, poses)
+            proposal = transform_from_rt(
+                rotation @ d_rot, translation + (rotation @ d_trans[..., None])[..., 0]
+            )
+            proposal_energies = energy_fn(proposal)
+            log_accept = (energies - proposal_energies) / config.temperature
+            uniform = torch.rand(energies.shape, generator=generator, dtype=poses.dtype)
+            accept = torch.log(uniform.to(poses.device)) < log_accept
+            poses = torch.where(accept[:, None, None], proposal, poses)
+            energies = torch.where(accept, proposal_energies, energies)
+        if config.resample:
+            logits = -(energies - energies.min()) / config.temperature
+            probabilities = torch.softmax(logits, dim=0)
+            index = torch.multinomial(probabilities, len(poses), True, generator=generator)
+            poses, energies = poses[index], energies[index]
+    return poses, energies
+
+
+def _energy_and_grads(energy_fn, q, t):
+    q = q.detach().requires_grad_(True)
+    t = t.detach().requires_grad_(True)
+    energies = energy_fn(transform_from_rt(quaternion_to_matrix(q), t))
+    grad_q, grad_t = torch.autograd.grad(energies.sum(), (q, t))
+    return energies.detach(), grad_q, grad_t
+
+
+def _clip(step: Tensor, max_norm: float) -> Tensor:
+    norm = step.norm(dim=-1, keepdim=True)
+    return step * (max_norm / norm.clamp_min(max_norm))
+
+
+def _langevin(energy_fn, poses, config, generator):
+    rotation, t = transform_to_rt(poses)
+    q = matrix_to_quaternion(rotation)
+    for _ in range(config.langevin_steps):
+        _, grad_q, grad_t = _energy_and_grads(energy_fn, q, t)
+        rate = quaternion_rate_matrix(q)
+        grad_omega = 0.5 * (rate.transpose(-1, -2) @ grad_q[..., None])[..., 0]
+        dt_r, dt_t, temp = (
+            config.langevin_rotation_dt,
+            config.langevin_translation_dt,
+            config.temperature,
+        )
+        d_omega = -dt_r * grad_omega / temp + (2 * dt_r) ** 0.5 * _randn(t.shape, generator, t)
+        d_omega = _clip(d_omega, config.langevin_max_rotation_step_rad)
+        body_noise = (2 * dt_t) ** 0.5 * _randn(t.shape, generator, t)
+        world_noise = (quaternion_to_matrix(q) @ body_noise[..., None])[..., 0]
+        d_t = _clip(-dt_t * grad_t / temp + world_noise, config.langevin_max_translation_step_m)
+        q = q + 0.5 * (rate @ d_omega[..., None])[..., 0]
+        q = q / q.norm(dim=-1, keepdim=True)
+        t = t + d_t
+    return transform_from_rt(quaternion_to_matrix(q), t).detach()
+
+
+def _refine(energy_fn, poses, config):
+    rotation, translation = transform_to_rt(poses.detach())
+    omega = torch.zeros_like(translation, requires_grad=True)
+    t = translation.clone().requires_grad_(True)
+    optimizer = torch.optim.Adam(
+        [
+            {"params": [omega], "lr": config.refine_rotation_lr},
+            {"params": [t], "lr": config.refine_translation_lr},
+        ]
+    )
+    for _ in range(config.refine_steps):
+        optimizer.zero_grad()
+        energy_fn(transform_from_rt(rotation @ so3_exp(omega), t)).sum().backward()
+        optimizer.step()
+    return transform_from_rt(rotation @ so3_exp(omega), t).detach()
+
+
+def merge_poses(
+    poses: Tensor, energies: Tensor, translation_m: float, angle_rad: float
+) -> tuple[Tensor, Tensor, Tensor]:
+    """Greedy non-maximum suppression: lowest energy first, absorbing close poses.
+
+    Returns:
+        Kept poses (K, 4, 4), their energies (K,), and counts (K,) of merged chains.
+    """
+    order = torch.argsort(energies)
+    poses, energies = poses[order], energies[order]
+    rotation, translation = transform_to_rt(poses)
+    unassigned = torch.ones(len(poses), dtype=torch.bool)
+    kept, counts = [], []
+    for i in range(len(poses)):
+        if not unassigned[i]:
+            continue
+        close = (translation - translation[i]).norm(dim=-1) < translation_m
+        close &= geodesic_angle(rotation[i].expand_as(rotation), rotation) < angle_rad
+        members = close & unassigned
+        kept.append(i)
+        counts.append(int(members.sum()))
+        unassigned &= ~members
+    index = torch.tensor(kept, dtype=torch.long)
+    return poses[index], energies[index], torch.tensor(counts)
+
+
+def sample_poses(
+    energy_fn: EnergyFn,
+    config: SamplerConfig,
+    translation_low: Tensor | tuple[float, float, float],
+    translation_high: Tensor | tuple[float, float, float],
+    generator: torch.Generator,
+    init_frame: Tensor | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> SampleResult:
+    """Sample poses from exp(-E / T) and return distinct modes, best first.
+
+    Args:
+        energy_fn: poses (B, 4, 4) -> energies (B,).
+        config: the schedule.
+        translation_low, translation_high: box (metres) of the initial translations.
+        generator: the only source of randomness.
+        init_frame: optional (4, 4) transform applied on the left to the initial
+            poses (the box is expressed in this frame).
+        dtype: float32 for speed, float64 for tests.
+    """
+    timings = {}
+    start = time.perf_counter()
+    poses = random_transform(
+        config.num_chains, translation_low, translation_high, generator, dtype
+    )
+    if init_frame is not None:
+        poses = init_frame.to(dtype) @ poses
+    poses, _ = _metropolis_hastings(energy_fn, poses, config, generator)
+    timings["mh"] = time.perf_counter() - start
+    start = time.perf_counter()
+    if config.langevin_steps:
+        poses = _langevin(energy_fn, poses, config, generator)
+    timings["langevin"] = time.perf_counter() - start
+    start = time.perf_counter()
+    if config.refine_steps:
+        poses = _refine(energy_fn, poses, config)
+    timings["refine"] = time.perf_counter() - start
+    start = time.perf_counter()
+    with torch.no_grad():
+        energies = energy_fn(poses)
+    kept, kept_energies, counts = merge_poses(
+        poses, energies, config.merge_translation_m, config.merge_angle_rad
+    )
+    timings["merge"] = time.perf_counter() - start
+    return SampleResult(kept, kept_energies, counts, poses, energies, timings)

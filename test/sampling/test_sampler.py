@@ -1,0 +1,169 @@
+"""The SE(3) sampler against energies with a known answer."""
+
+import math
+
+import pytest
+import torch
+
+from edf_ros.geometry import (
+    geodesic_angle,
+    quaternion_to_matrix,
+    random_rotation,
+    random_transform,
+    so3_exp,
+    transform_to_rt,
+)
+from edf_ros.sampling import SamplerConfig, merge_poses, quaternion_rate_matrix, sample_poses
+
+
+def concentrated_energy(rotation0, translation0, kappa, sigma_m):
+    """von Mises-Fisher-like rotation term times a Gaussian translation term."""
+
+    def energy(poses):
+        rotation, translation = transform_to_rt(poses)
+        trace = (rotation0.transpose(-1, -2) @ rotation).diagonal(dim1=-2, dim2=-1).sum(-1)
+        return kappa * (3 - trace) / 2 + ((translation - translation0) ** 2).sum(-1) / (
+            2 * sigma_m**2
+        )
+
+    return energy
+
+
+def bimodal_energy(modes, weights):
+    log_weights = torch.log(torch.tensor(weights, dtype=torch.float64))
+
+    def energy(poses):
+        terms = torch.stack([lw - mode(poses) for lw, mode in zip(log_weights, modes)], dim=-1)
+        return -torch.logsumexp(terms, dim=-1)
+
+    return energy
+
+
+@pytest.fixture
+def generator():
+    return torch.Generator().manual_seed(5)
+
+
+def test_quaternion_rate_matrix_is_the_body_frame_derivative():
+    q = torch.nn.functional.normalize(torch.randn(10, 4, dtype=torch.float64), dim=-1)
+    omega = torch.randn(10, 3, dtype=torch.float64) * 1e-6
+    stepped = quaternion_to_matrix(q) @ so3_exp(omega)
+    predicted = q + 0.5 * (quaternion_rate_matrix(q) @ omega[..., None])[..., 0]
+    assert torch.allclose(quaternion_to_matrix(predicted), stepped, atol=1e-11)
+    # L(q)^T L(q) = I: the natural-gradient step is an isometry of the tangent space.
+    rate = quaternion_rate_matrix(q)
+    assert torch.allclose(
+        rate.transpose(-1, -2) @ rate, torch.eye(3, dtype=torch.float64).expand(10, 3, 3)
+    )
+
+
+def test_sampler_concentrates_on_the_minimum(generator):
+    rotation0 = random_rotation(1, generator, torch.float64)[0]
+    translation0 = torch.tensor([0.05, -0.02, 0.1], dtype=torch.float64)
+    energy = concentrated_energy(rotation0, translation0, kappa=300.0, sigma_m=0.004)
+    config = SamplerConfig(num_chains=200, mh_steps=200, langevin_steps=50, refine_steps=50)
+    result = sample_poses(energy, config, (-0.2,) * 3, (0.2,) * 3, generator, dtype=torch.float64)
+    best_rotation, best_translation = transform_to_rt(result.poses[0])
+    assert geodesic_angle(best_rotation, rotation0) < math.radians(2)
+    assert (best_translation - translation0).norm() < 0.002
+    assert torch.all(result.energies[1:] >= result.energies[:-1])  # ranked
+    assert result.counts.sum() == config.num_chains
+    assert set(result.timings) == {"mh", "langevin", "refine", "merge"}
+
+
+def test_sampler_reproduces_both_modes_in_proportion(generator):
+    eye = torch.eye(3, dtype=torch.float64)
+    # Modes 5 cm and 30 degrees apart: distinct, with a barrier low enough for MH to mix,
+    # so the proportions come from the energy and not from where chains started.
+    turned = so3_exp(torch.tensor([0.0, 0.0, math.pi / 6], dtype=torch.float64))
+    centre_a = torch.tensor([0.0, 0.0, 0.0], dtype=torch.float64)
+    centre_b = torch.tensor([0.05, 0.0, 0.0], dtype=torch.float64)
+    modes = [
+        concentrated_energy(eye, centre_a, kappa=20.0, sigma_m=0.012),
+        concentrated_energy(turned, centre_b, kappa=20.0, sigma_m=0.012),
+    ]
+    energy = bimodal_energy(modes, [0.7, 0.3])
+    config = SamplerConfig(
+        num_chains=2000, mh_steps=600, resample=False, langevin_steps=0, refine_steps=0,
+        mh_rotation_std_rad=0.3, mh_translation_std_m=0.02, merge_translation_m=0.02,
+    )  # fmt: skip
+    result = sample_poses(
+        energy, config, (-0.05,) * 3, (0.11,) * 3, generator, dtype=torch.float64
+    )
+    rotation, translation = transform_to_rt(result.chain_poses)
+    nearer_a = (translation - centre_a).norm(dim=-1) < (translation - centre_b).norm(dim=-1)
+    fraction_a = nearer_a.double().mean().item()
+    assert abs(fraction_a - 0.7) < 0.05, fraction_a
+    # Both modes come back among the best distinct poses, refined onto the minima.
+    refined = sample_poses(
+        energy, SamplerConfig(num_chains=200, mh_steps=100, refine_steps=60, langevin_steps=10),
+        (-0.05,) * 3, (0.11,) * 3, generator, dtype=torch.float64,
+    )  # fmt: skip
+    top_rotation, top_translation = transform_to_rt(refined.poses[:2])
+    assert sorted(round(float(x), 2) for x in top_translation[:, 0]) == [0.0, 0.05]
+    assert geodesic_angle(eye, rotation[nearer_a]).median() < 0.4
+
+
+def test_sampler_is_reproducible_and_left_equivariant(generator):
+    rotation0 = random_rotation(1, generator, torch.float64)[0]
+    translation0 = torch.tensor([0.0, 0.0, 0.05], dtype=torch.float64)
+    energy = concentrated_energy(rotation0, translation0, kappa=50.0, sigma_m=0.01)
+    config = SamplerConfig(
+        num_chains=32, mh_steps=30, langevin_steps=10, refine_steps=0, resample=False
+    )
+    a = sample_poses(
+        energy,
+        config,
+        (-0.1,) * 3,
+        (0.1,) * 3,
+        torch.Generator().manual_seed(3),
+        dtype=torch.float64,
+    )
+    b = sample_poses(
+        energy,
+        config,
+        (-0.1,) * 3,
+        (0.1,) * 3,
+        torch.Generator().manual_seed(3),
+        dtype=torch.float64,
+    )
+    assert torch.equal(a.chain_poses, b.chain_poses)
+    # Moving the energy and the initial distribution by delta moves every chain by delta.
+    delta = random_transform(1, (-1,) * 3, (1,) * 3, generator, torch.float64)[0]
+    inverse = torch.linalg.inv(delta)
+    moved = sample_poses(
+        lambda poses: energy(inverse @ poses), config, (-0.1,) * 3, (0.1,) * 3,
+        torch.Generator().manual_seed(3), init_frame=delta, dtype=torch.float64,
+    )  # fmt: skip
+    assert torch.allclose(moved.chain_poses, delta @ a.chain_poses, atol=1e-7)
+
+
+def test_merge_poses_keeps_distinct_modes():
+    poses = torch.eye(4, dtype=torch.float64).repeat(5, 1, 1)
+    poses[:, 0, 3] = torch.tensor([0.0, 0.001, 0.5, 0.502, 0.0])
+    poses[4, :3, :3] = torch.diag(torch.tensor([1.0, -1.0, -1.0]))
+    energies = torch.tensor([1.0, 0.5, 2.0, 3.0, 0.1], dtype=torch.float64)
+    kept, kept_energies, counts = merge_poses(poses, energies, 0.01, math.radians(15))
+    assert kept_energies.tolist() == [0.1, 0.5, 2.0]
+    assert counts.tolist() == [1, 2, 2]
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="num_chains"):
+        SamplerConfig(num_chains=0)
+    with pytest.raises(ValueError, match="temperature"):
+        SamplerConfig(temperature=0.0)
+
+
+def test_shipped_schedules_load():
+    from pathlib import Path
+
+    from edf_ros.config import load_config
+
+    path = Path(__file__).parents[2] / "config" / "sampling.yaml"
+    default = load_config(SamplerConfig, path, "default")
+    paper = load_config(SamplerConfig, path, "paper")
+    assert (paper.num_chains, paper.mh_steps, paper.langevin_steps, paper.refine_steps) == (
+        100, 1000, 300, 100,
+    )  # fmt: skip
+    assert default.mh_steps < paper.mh_steps
