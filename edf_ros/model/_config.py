@@ -1,0 +1,119 @@
+"""Configuration dataclasses of the EDF model (loaded with :mod:`edf_ros.config`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from e3nn import o3
+
+__all__ = ["EDFConfig", "EncoderConfig", "FieldConfig"]
+
+QUERY_MODES = ("pick", "place")
+
+
+def _irreps(value: str, name: str) -> o3.Irreps:
+    try:
+        irreps = o3.Irreps(value)
+    except (ValueError, AssertionError, TypeError) as error:
+        raise ValueError(f"{name}: not an irreps string: {value!r} ({error})") from None
+    if irreps.dim == 0:
+        raise ValueError(f"{name}: irreps {value!r} are empty")
+    return irreps
+
+
+@dataclass
+class EncoderConfig:
+    """The equivariant point-cloud encoder (one per cloud kind: scene, grasp)."""
+
+    irreps_hidden: str = "10x0e+10x1o+5x2e+3x3o"
+    """Irreps of every hidden layer (e3nn string)."""
+    lmax: int = 3
+    """Highest spherical-harmonic degree of the convolution kernels."""
+    radius_cm: float = 4.0
+    """Radius of the graph, centimetres: edges longer than this do not exist."""
+    num_layers: int = 2
+    """Number of tensor-product convolution layers."""
+    num_basis: int = 10
+    """Number of smooth finite-support radial bases on [0, radius_cm]."""
+    radial_hidden: int = 32
+    """Width of the radial MLP that maps the bases to per-edge weights."""
+    num_neighbors: float = 15.0
+    """Typical neighbour count; messages are summed and divided by its square root."""
+
+    def __post_init__(self) -> None:
+        hidden = _irreps(self.irreps_hidden, "irreps_hidden")
+        if not 0 <= self.lmax <= 6:
+            raise ValueError(f"lmax must be in [0, 6], got {self.lmax}")
+        if hidden.lmax > 2 * self.lmax and self.num_layers > 0:
+            raise ValueError(
+                f"irreps_hidden has l={hidden.lmax}, unreachable with lmax={self.lmax}"
+            )
+        if not self.radius_cm > 0:
+            raise ValueError(f"radius_cm must be > 0, got {self.radius_cm}")
+        if self.num_layers < 1:
+            raise ValueError(f"num_layers must be >= 1, got {self.num_layers}")
+        if self.num_basis < 2 or self.radial_hidden < 1:
+            raise ValueError("num_basis must be >= 2 and radial_hidden >= 1")
+        if not self.num_neighbors > 0:
+            raise ValueError(f"num_neighbors must be > 0, got {self.num_neighbors}")
+
+
+@dataclass
+class FieldConfig:
+    """A descriptor field read out of per-point features at arbitrary positions."""
+
+    radius_cm: float = 2.5
+    """Support radius, centimetres: beyond it from every point the field is the vacuum."""
+    directional_channels: int = 2
+    """Scalar channels per point multiplied by the spherical harmonics of (x - p_j), so
+    type-l descriptors can depend on where x lies relative to the points; 0 disables."""
+    cell_fraction: float = 0.5
+    """Neighbour-grid cell edge as a fraction of radius_cm (speed only, never the value)."""
+
+    def __post_init__(self) -> None:
+        if not self.radius_cm > 0:
+            raise ValueError(f"radius_cm must be > 0, got {self.radius_cm}")
+        if self.directional_channels < 0:
+            raise ValueError(f"directional_channels must be >= 0, got {self.directional_channels}")
+        if not 0 < self.cell_fraction <= 1:
+            raise ValueError(f"cell_fraction must be in (0, 1], got {self.cell_fraction}")
+
+
+@dataclass
+class EDFConfig:
+    """One EDF energy model: pick (learned gripper query) or place (queries from the grasp)."""
+
+    mode: str = "pick"
+    """"pick": one query point at the gripper origin with a learned descriptor;
+    "place": query points, descriptors and weights inferred from the grasp cloud."""
+    descriptor_irreps: str = "10x0e+10x1o+4x2e+2x3o"
+    """Irreps of the key and query descriptors; "74x0e" is the type-0 (NDF-like) ablation."""
+    scene_voxel_size_m: float = 0.017
+    """Voxel edge for downsampling the scene cloud in encode_scene, metres (0: none)."""
+    grasp_voxel_size_m: float = 0.014
+    """Voxel edge for downsampling the grasp cloud in encode_grasp, metres (0: none)."""
+    scene_encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    """Encoder of the scene cloud (the key side)."""
+    key_field: FieldConfig = field(default_factory=FieldConfig)
+    """The key field phi(x | O_scene) read from the scene encoding."""
+    grasp_encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    """Encoder of the grasp cloud (place only; ignored for pick)."""
+    query_field: FieldConfig = field(default_factory=FieldConfig)
+    """The query field psi(x | O_grasp) evaluated at the query points (place only)."""
+    num_query_points: int = 4
+    """Query points (attention heads) inferred from the grasp cloud (place only)."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in QUERY_MODES:
+            raise ValueError(f"mode must be one of {QUERY_MODES}, got {self.mode!r}")
+        _irreps(self.descriptor_irreps, "descriptor_irreps")
+        for name in ("scene_voxel_size_m", "grasp_voxel_size_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.num_query_points < 1:
+            raise ValueError(f"num_query_points must be >= 1, got {self.num_query_points}")
+
+    @property
+    def irreps_descriptor(self) -> o3.Irreps:
+        """The descriptor irreps, parsed."""
+        return o3.Irreps(self.descriptor_irreps)

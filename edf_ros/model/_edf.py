@@ -1,0 +1,280 @@
+"""The EDF energy E(T | O_scene, O_grasp) on SE(3), batched over poses.
+
+Units: public inputs are metres (clouds, poses); inside, everything is in
+centimetres (x 100), as in the paper, so radii and kernels are O(1) numbers.
+Colour enters as 3x0e in [-1, 1], after a constant 1x0e channel (without it a
+grey cloud, all-zero colour, would encode to zeros whatever its shape).
+
+Query side. Pick: one query point at the gripper origin with a learned
+descriptor psi (all types: it lives in the gripper frame and is rotated by
+D(R) with the gripper, so a learned type-l > 0 vector is equivariant here).
+Place: K attention heads over the encoded grasp cloud. Head k has invariant
+per-point scores (type-0 encoder channels); its query point is the
+softmax-weighted centroid of the grasp points, its descriptor the query field
+psi(. | O_grasp) evaluated there, and its weight a softmax over heads of an
+attention-pooled invariant logit. Centroids of equivariant points under
+invariant weights move with the grasp cloud, so the query set is exactly
+equivariant. Compared with the reference code's weight field + greedy
+clustering + 100 SVGD iterations + top-3 selection, this is deterministic,
+costs one softmax per head, and is differentiable end to end, so training
+moves the query points and their weights by the same gradient that shapes
+the descriptors (the reference's selection step passes no gradient to the
+point locations). A diffuse head can put its centroid off the surface; the
+energy then sees the vacuum there, which training penalises.
+
+Energy: E(T) = sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
+c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
+mean 1. D(R) is a polynomial in R (see :mod:`edf_ros.model._wigner`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from e3nn import o3
+from torch import Tensor, nn
+
+from edf_ros.geometry import PointCloud
+from edf_ros.model._config import EDFConfig, EncoderConfig, FieldConfig
+from edf_ros.model._encoder import EquivariantEncoder
+from edf_ros.model._field import DescriptorField, PointFeatures
+from edf_ros.model._wigner import WignerD, rotate_irreps
+
+__all__ = ["EDFModel", "GraspEncoding", "SceneEncoding"]
+
+CM_PER_M = 100.0
+
+
+@dataclass
+class SceneEncoding:
+    """The scene, encoded once and reused for every pose (centimetres inside).
+
+    Attributes:
+        key: per-point key features and their neighbour grid.
+    """
+
+    key: PointFeatures
+
+    @property
+    def num_points(self) -> int:
+        return self.key.points_cm.shape[0]
+
+
+@dataclass
+class GraspEncoding:
+    """Weighted query points in the gripper frame, encoded once per grasp.
+
+    Attributes:
+        query_points_cm: (K, 3) query points, gripper frame, centimetres.
+        descriptors: (K, D) query descriptors psi_k (gripper frame).
+        weights: (K,) query weights, positive, summing to 1.
+    """
+
+    query_points_cm: Tensor
+    descriptors: Tensor
+    weights: Tensor
+
+    @property
+    def query_points_m(self) -> Tensor:
+        """(K, 3) query points in metres."""
+        return self.query_points_cm / CM_PER_M
+
+
+def _encoder(config: EncoderConfig, irreps_out: o3.Irreps) -> EquivariantEncoder:
+    return EquivariantEncoder(
+        irreps_in="4x0e",  # a constant 1, then colour: geometry matters even for grey clouds
+        irreps_hidden=config.irreps_hidden,
+        irreps_out=irreps_out,
+        lmax=config.lmax,
+        radius_cm=config.radius_cm,
+        num_layers=config.num_layers,
+        num_basis=config.num_basis,
+        radial_hidden=config.radial_hidden,
+        num_neighbors=config.num_neighbors,
+    )
+
+
+def _field(config: FieldConfig, irreps: o3.Irreps) -> DescriptorField:
+    return DescriptorField(
+        irreps, config.radius_cm, config.directional_channels, config.cell_fraction
+    )
+
+
+class EDFModel(nn.Module):
+    """Bi-equivariant EDF energy model (pick or place, by ``config.mode``).
+
+    Args:
+        config: the model configuration.
+
+    Attributes:
+        irreps_descriptor: irreps of the key and query descriptors.
+    """
+
+    def __init__(self, config: EDFConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.irreps_descriptor = config.irreps_descriptor
+        self.key_field = _field(config.key_field, self.irreps_descriptor)
+        self.scene_encoder = _encoder(config.scene_encoder, self.key_field.irreps_in)
+        self.wigner = WignerD(self.irreps_descriptor.lmax)
+        num_channels = self.irreps_descriptor.num_irreps
+        self.channel_logits = nn.Parameter(torch.zeros(num_channels))
+        if config.mode == "pick":
+            self.pick_descriptor = nn.Parameter(torch.randn(self.irreps_descriptor.dim))
+        else:
+            self.query_field = _field(config.query_field, self.irreps_descriptor)
+            heads = o3.Irreps(f"{2 * config.num_query_points}x0e")
+            self.grasp_encoder = _encoder(config.grasp_encoder, self.query_field.irreps_in + heads)
+
+    # ------------------------------------------------------------------ helpers
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.channel_logits.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.channel_logits.device
+
+    @property
+    def receptive_radius_m(self) -> float:
+        """Scene points farther than this from every posed query point cannot change E."""
+        cfg = self.config
+        encoder = cfg.scene_encoder.num_layers * cfg.scene_encoder.radius_cm
+        return (encoder + cfg.key_field.radius_cm) / CM_PER_M
+
+    def _tensors(self, xyz_m: Tensor | np.ndarray, rgb: Tensor | np.ndarray | None):
+        xyz = torch.as_tensor(xyz_m, dtype=self.dtype, device=self.device)
+        if xyz.ndim != 2 or xyz.shape[1] != 3:
+            raise ValueError(f"xyz_m must have shape (N, 3), got {tuple(xyz.shape)}")
+        if rgb is None:
+            colour = torch.zeros_like(xyz)
+        else:
+            colour = torch.as_tensor(rgb, dtype=self.dtype, device=self.device) * 2 - 1
+            if colour.shape != xyz.shape:
+                raise ValueError(
+                    f"rgb shape {tuple(colour.shape)} != xyz shape {tuple(xyz.shape)}"
+                )
+        return xyz * CM_PER_M, colour
+
+    def _encode(self, encoder: EquivariantEncoder, field: DescriptorField, xyz, rgb):
+        points_cm, colour = self._tensors(xyz, rgb)
+        if points_cm.shape[0] == 0:
+            features = points_cm.new_zeros(0, encoder.irreps_out.dim)
+        else:
+            features = encoder(points_cm, torch.cat((torch.ones_like(colour[:, :1]), colour), 1))
+        return points_cm, features
+
+    # ------------------------------------------------------------------ encoding
+
+    def encode_scene_points(
+        self, xyz_m: Tensor | np.ndarray, rgb: Tensor | np.ndarray | None = None
+    ) -> SceneEncoding:
+        """Encode a scene given as arrays (no downsampling).
+
+        Args:
+            xyz_m: (N, 3) positions, metres, in the frame poses are expressed in.
+            rgb: (N, 3) colours in [0, 1]; None for grey.
+
+        Returns:
+            The encoding to pass to :meth:`energy` and :meth:`key_descriptors`.
+        """
+        points_cm, features = self._encode(self.scene_encoder, self.key_field, xyz_m, rgb)
+        return SceneEncoding(key=self.key_field.split(points_cm, features))
+
+    def encode_scene(self, cloud: PointCloud) -> SceneEncoding:
+        """Voxel-downsample (``config.scene_voxel_size_m``) and encode a scene cloud."""
+        if self.config.scene_voxel_size_m > 0:
+            cloud = cloud.voxel_downsampled(self.config.scene_voxel_size_m)
+        return self.encode_scene_points(cloud.xyz, cloud.rgb)
+
+    def encode_grasp_points(
+        self, xyz_m: Tensor | np.ndarray | None = None, rgb: Tensor | np.ndarray | None = None
+    ) -> GraspEncoding:
+        """Query points, descriptors and weights, in the gripper frame.
+
+        Args:
+            xyz_m: (N, 3) grasp-cloud positions in the gripper frame, metres (place);
+                ignored for pick, whose query is learned.
+            rgb: (N, 3) colours in [0, 1]; None for grey.
+
+        Returns:
+            The encoding to pass to :meth:`energy`.
+        """
+        if self.config.mode == "pick":
+            zero = self.pick_descriptor.new_zeros(1, 3)
+            return GraspEncoding(zero, self.pick_descriptor[None], zero.new_ones(1))
+        if xyz_m is None or len(xyz_m) == 0:
+            raise ValueError("place mode needs a non-empty grasp cloud")
+        points_cm, features = self._encode(self.grasp_encoder, self.query_field, xyz_m, rgb)
+        field_dim = self.query_field.irreps_in.dim
+        heads = self.config.num_query_points
+        scores, logits = (
+            features[:, field_dim : field_dim + heads],
+            features[:, field_dim + heads :],
+        )
+        attention = torch.softmax(scores, dim=0)  # (N, K), invariant
+        query_points = attention.T @ points_cm  # (K, 3), equivariant
+        encoded = self.query_field.split(points_cm, features[:, :field_dim])
+        descriptors = self.query_field(encoded, query_points)
+        weights = torch.softmax((attention * logits).sum(0), dim=0)
+        return GraspEncoding(query_points, descriptors, weights)
+
+    def encode_grasp(self, cloud: PointCloud | None = None) -> GraspEncoding:
+        """Voxel-downsample (``config.grasp_voxel_size_m``) and encode a grasp cloud."""
+        if cloud is None or self.config.mode == "pick":
+            return self.encode_grasp_points(None)
+        if self.config.grasp_voxel_size_m > 0:
+            cloud = cloud.voxel_downsampled(self.config.grasp_voxel_size_m)
+        return self.encode_grasp_points(cloud.xyz, cloud.rgb)
+
+    # ------------------------------------------------------------------ fields and energy
+
+    def key_descriptors(self, scene: SceneEncoding, positions_m: Tensor) -> Tensor:
+        """The key field phi(x | O_scene).
+
+        Args:
+            scene: from :meth:`encode_scene`.
+            positions_m: (M, 3) positions, metres.
+
+        Returns:
+            (M, D) descriptors of ``irreps_descriptor``.
+        """
+        return self.key_field(scene.key, positions_m * CM_PER_M)
+
+    def channel_weights(self) -> Tensor:
+        """(D,) per-component weights: lambda of each descriptor channel, mean 1 over channels."""
+        lam = torch.softmax(self.channel_logits, 0) * self.channel_logits.numel()
+        repeats = torch.tensor(
+            [ir.dim for mul, ir in self.irreps_descriptor for _ in range(mul)], device=self.device
+        )
+        return torch.repeat_interleave(lam, repeats)
+
+    def energy(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
+        """E(T | O_scene, O_grasp) for a batch of gripper poses.
+
+        Args:
+            poses: (B, 4, 4) gripper poses in the scene frame, translation in metres.
+            scene: from :meth:`encode_scene`.
+            grasp: from :meth:`encode_grasp`.
+
+        Returns:
+            (B,) energies; differentiable w.r.t. ``poses`` and the parameters.
+        """
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise ValueError(f"poses must have shape (B, 4, 4), got {tuple(poses.shape)}")
+        poses = poses.to(self.dtype)
+        rotation, translation = poses[:, :3, :3], poses[:, :3, 3] * CM_PER_M
+        query = grasp.query_points_cm
+        posed = query @ rotation.transpose(1, 2) + translation[:, None, :]  # (B, K, 3)
+        batch, num_query = posed.shape[:2]
+        phi = self.key_field(scene.key, posed.reshape(-1, 3)).reshape(batch, num_query, -1)
+        target = rotate_irreps(self.irreps_descriptor, self.wigner(rotation), grasp.descriptors)
+        per_query = ((phi - target).square() * self.channel_weights()).sum(-1)  # (B, K)
+        return per_query @ grasp.weights
+
+    def forward(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
+        """Same as :meth:`energy`."""
+        return self.energy(poses, scene, grasp)

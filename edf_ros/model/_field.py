@@ -1,0 +1,172 @@
+"""Descriptor fields: per-point features read out at arbitrary positions.
+
+The expensive, expressive part (tensor-product convolutions) runs once per
+observation on the points. The field at a position x is then a light,
+exactly equivariant combination of the features of the points p_j within
+``radius_cm`` of x::
+
+    a_j(x)   = (1 - |x - p_j|^2 / r^2)^3 * exp(s_j)            invariant weight
+    h_j(x)_l = f_j,l + W_l [ g_j (x) Y_l((x - p_j) / r) ]       type-l part
+    phi(x)   = (sum_j a_j h_j(x) + kappa v) / (sum_j a_j + kappa)
+
+with f_j the point's descriptor, s_j a learned per-point log-weight, g_j a
+few per-point scalar "directional" channels multiplied by the (polynomial,
+so smooth even at x = p_j) spherical harmonics of the offset, W_l a learned
+channel mix per degree, and v the learned vacuum: nonzero only in the type-0
+channels (a constant type-l > 0 vector would not be equivariant), reached
+exactly where no point is within the radius and smoothly as the weights fade.
+
+Trade-off, versus the reference code's TFN point-to-query convolution: the
+reference evaluates a full tensor product of every neighbour's features with
+the spherical harmonics of the offset, for every query point of every pose.
+Here only the 0e x Y_l -> l paths of that product are kept (the directional
+channels), the rest of the expressiveness lives in the per-point features,
+which already see the neighbourhood through the encoder. The per-pose cost
+is a gather, a weighted sum and a few outer products per neighbour pair,
+about the size of the descriptor, instead of a tensor product per pair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from e3nn import o3
+from torch import Tensor, nn
+
+from edf_ros.model._neighbors import CellGrid
+
+__all__ = ["DescriptorField", "PointFeatures"]
+
+_MAX_LOG_WEIGHT = 5.0
+
+
+@dataclass
+class PointFeatures:
+    """One encoded cloud, ready for field evaluations (all positions in centimetres).
+
+    Attributes:
+        points_cm: (N, 3) positions.
+        descriptors: (N, D) per-point descriptors f_j of the field's irreps.
+        log_weights: (N,) per-point log-weights s_j (bounded to +-5).
+        directional: (N, C) directional scalar channels g_j.
+        grid: neighbour lookup structure over ``points_cm``.
+    """
+
+    points_cm: Tensor
+    descriptors: Tensor
+    log_weights: Tensor
+    directional: Tensor
+    grid: CellGrid
+
+
+class DescriptorField(nn.Module):
+    """Equivariant, finite-support field with a learned vacuum, read from point features.
+
+    Args:
+        irreps_out: descriptor irreps of the field.
+        radius_cm: support radius, centimetres.
+        directional_channels: scalar channels per point multiplied by the spherical
+            harmonics of the offset (0 disables; forced to 0 if irreps_out has no l > 0).
+        cell_fraction: neighbour-grid cell edge over radius (speed only).
+
+    Attributes:
+        irreps_in: the per-point irreps the encoder must produce for this field
+            (descriptor, then 1 log-weight and ``directional_channels`` scalars).
+    """
+
+    def __init__(
+        self,
+        irreps_out: str | o3.Irreps,
+        radius_cm: float,
+        directional_channels: int = 2,
+        cell_fraction: float = 0.5,
+    ) -> None:
+        super().__init__()
+        self.irreps_out = o3.Irreps(irreps_out)
+        self.radius_cm = float(radius_cm)
+        self.cell_fraction = float(cell_fraction)
+        lmax = self.irreps_out.lmax
+        self.directional_channels = directional_channels if lmax > 0 else 0
+        extra = o3.Irreps(f"{1 + self.directional_channels}x0e")
+        self.irreps_in = self.irreps_out + extra
+        num_scalars = sum(mul for mul, ir in self.irreps_out if ir.l == 0)
+        self.vacuum = nn.Parameter(torch.zeros(num_scalars))
+        self.log_kappa = nn.Parameter(torch.tensor(-2.0))
+        self.irreps_sh = o3.Irreps([(1, (deg, (-1) ** deg)) for deg in range(1, lmax + 1)])
+        self.mix = nn.ParameterList(
+            [
+                nn.Parameter(torch.randn(mul, self.directional_channels))
+                for mul, ir in self.irreps_out
+                if ir.l > 0 and self.directional_channels > 0
+            ]
+        )
+
+    def split(self, points_cm: Tensor, features: Tensor) -> PointFeatures:
+        """Package encoder output (N, irreps_in.dim) for field evaluations."""
+        dim = self.irreps_out.dim
+        log_weights = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim] / _MAX_LOG_WEIGHT)
+        return PointFeatures(
+            points_cm=points_cm,
+            descriptors=features[:, :dim],
+            log_weights=log_weights,
+            directional=features[:, dim + 1 :],
+            grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
+        )
+
+    def vacuum_vector(self, dtype: torch.dtype) -> Tensor:
+        """(D,) the vacuum descriptor: learned type-0 channels, zero elsewhere."""
+        parts, start = [], 0
+        for mul, ir in self.irreps_out:
+            if ir.l == 0:
+                parts.append(self.vacuum[start : start + mul].to(dtype))
+                start += mul
+            else:
+                parts.append(self.vacuum.new_zeros(mul * ir.dim, dtype=dtype))
+        return torch.cat(parts)
+
+    def forward(self, encoded: PointFeatures, positions_cm: Tensor) -> Tensor:
+        """Evaluate the field.
+
+        Args:
+            encoded: output of :meth:`split`.
+            positions_cm: (M, 3) positions, centimetres.
+
+        Returns:
+            (M, irreps_out.dim) descriptors.
+        """
+        points = encoded.points_cm
+        query_idx, point_idx = encoded.grid.pairs(positions_cm, points)
+        offset = (positions_cm[query_idx] - points[point_idx]) / self.radius_cm
+        # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
+        envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
+        weight = envelope * torch.exp(encoded.log_weights[point_idx])
+        num_pos = positions_cm.shape[0]
+        kappa = torch.exp(self.log_kappa).to(positions_cm.dtype)
+        total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + kappa
+        numerator = positions_cm.new_zeros(num_pos, self.irreps_out.dim).index_add_(
+            0, query_idx, weight[:, None] * encoded.descriptors[point_idx]
+        )
+        numerator = numerator + kappa * self.vacuum_vector(positions_cm.dtype)
+        if self.directional_channels:
+            pair_scalars = weight[:, None] * encoded.directional[point_idx]
+            numerator = numerator + self._directional(offset, pair_scalars, query_idx, num_pos)
+        return numerator / total[:, None]
+
+    def _directional(
+        self, offset: Tensor, pair_scalars: Tensor, query_idx: Tensor, num: int
+    ) -> Tensor:
+        """sum_j a_j g_j Y_l(offset_j), mixed to each type-l block: (M, D) (zeros at l = 0)."""
+        sh = o3.spherical_harmonics(self.irreps_sh, offset, False, normalization="component")
+        channels = self.directional_channels
+        per_pair = pair_scalars[:, :, None] * sh[:, None, :]
+        summed = offset.new_zeros(num, channels, sh.shape[1]).index_add_(0, query_idx, per_pair)
+        parts, mix = [], iter(self.mix)
+        for mul, ir in self.irreps_out:
+            if ir.l == 0:
+                parts.append(offset.new_zeros(num, mul))
+                continue
+            block = summed[:, :, ir.l * ir.l - 1 : (ir.l + 1) ** 2 - 1]  # (M, C, 2l+1)
+            mixed = torch.einsum("uc,mci->mui", next(mix).to(offset.dtype), block)
+            parts.append(mixed.reshape(num, mul * ir.dim) / channels**0.5)
+        return torch.cat(parts, dim=-1)

@@ -1,0 +1,114 @@
+"""Fixed-radius neighbours of many query positions against one point set.
+
+The key field is evaluated at (poses x query points), tens of thousands of
+positions per call, against a few thousand scene points. A dense ``cdist``
+costs M x N; instead the points are bucketed once per observation into cubic
+cells of edge ``h`` (a fraction of the radius), and every cell that any
+point can reach stores the padded list of points within ``radius`` of the
+cell's box: a superset of the true neighbours of any position in the cell.
+A lookup is then a hash (sorted keys + ``searchsorted``), one gather of at
+most ``max_candidates`` indices per query and an exact distance test, so the
+result is exactly the set of points closer than ``radius``: the grid never
+changes the field's value, only the work done, and so cannot break
+equivariance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+__all__ = ["CellGrid"]
+
+
+class CellGrid:
+    """Candidate lists per occupied cell, built once per point set.
+
+    Args:
+        points: (N, 3) positions (any unit; ``radius`` in the same unit).
+        radius: neighbour radius, > 0.
+        cell_fraction: cell edge as a fraction of ``radius``; smaller means
+            tighter candidate lists but more cells.
+    """
+
+    def __init__(self, points: Tensor, radius: float, cell_fraction: float = 0.5) -> None:
+        if not radius > 0:
+            raise ValueError(f"radius must be > 0, got {radius}")
+        if not 0 < cell_fraction <= 1:
+            raise ValueError(f"cell_fraction must be in (0, 1], got {cell_fraction}")
+        points = points.detach()
+        self.radius = float(radius)
+        self.num_points = points.shape[0]
+        self.cell = self.radius * cell_fraction
+        device = points.device
+        if self.num_points == 0:
+            self.origin = torch.zeros(3, dtype=points.dtype, device=device)
+            self.dims = torch.ones(3, dtype=torch.long, device=device)
+            self.keys = torch.zeros(0, dtype=torch.long, device=device)
+            self.table = torch.zeros(1, 0, dtype=torch.long, device=device)
+            return
+        reach = math.ceil(self.radius / self.cell)
+        self.origin = points.min(0).values - (reach + 1) * self.cell
+        extent = points.max(0).values - self.origin
+        self.dims = torch.floor(extent / self.cell).long() + reach + 2
+        home = torch.floor((points - self.origin) / self.cell).long()
+        span = torch.arange(-reach, reach + 1, device=device)
+        offsets = torch.cartesian_prod(span, span, span)  # (S, 3)
+        cells = home[:, None, :] + offsets[None]  # (N, S, 3)
+        # distance from each point to each candidate cell's box
+        low = self.origin + cells.to(points.dtype) * self.cell
+        gap = torch.clamp(
+            torch.maximum(low - points[:, None], points[:, None] - low - self.cell), 0
+        )
+        reachable = gap.square().sum(-1) < (self.radius * (1 + 1e-6)) ** 2
+        point_idx, slot = reachable.nonzero(as_tuple=True)
+        keys = self._key(cells[point_idx, slot])
+        keys, order = torch.sort(keys, stable=True)
+        point_idx = point_idx[order]
+        self.keys, counts = torch.unique_consecutive(keys, return_counts=True)
+        starts = torch.cumsum(counts, 0) - counts
+        row = torch.repeat_interleave(torch.arange(len(counts), device=device), counts)
+        col = torch.arange(len(keys), device=device) - starts[row]
+        # row 0 is the empty row for positions outside every reachable cell
+        self.table = torch.full(
+            (len(counts) + 1, int(counts.max())), self.num_points, dtype=torch.long, device=device
+        )
+        self.table[row + 1, col] = point_idx
+
+    @property
+    def max_candidates(self) -> int:
+        """Length of the longest candidate list (the per-query gather width)."""
+        return self.table.shape[1]
+
+    def _key(self, cells: Tensor) -> Tensor:
+        return (cells[..., 0] * self.dims[1] + cells[..., 1]) * self.dims[2] + cells[..., 2]
+
+    def candidates(self, queries: Tensor) -> Tensor:
+        """Padded candidate point indices (M, max_candidates); padding is ``num_points``."""
+        queries = queries.detach()
+        cells = torch.floor((queries - self.origin) / self.cell).long()
+        inside = ((cells >= 0) & (cells < self.dims)).all(-1)
+        keys = self._key(cells.clamp_min(0))
+        pos = torch.searchsorted(self.keys, keys).clamp_max(max(len(self.keys) - 1, 0))
+        found = inside & (self.keys[pos] == keys) if len(self.keys) else inside & False
+        return self.table[torch.where(found, pos + 1, 0)]
+
+    def pairs(self, queries: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        """All (query, point) index pairs with distance strictly below the radius.
+
+        Args:
+            queries: (M, 3) positions.
+            points: (N, 3) the positions the grid was built from.
+
+        Returns:
+            ``(query_index, point_index)``, two (E,) int64 tensors sorted by query.
+        """
+        cand = self.candidates(queries)
+        query_idx, slot = (cand < self.num_points).nonzero(as_tuple=True)
+        point_idx = cand[query_idx, slot]
+        with torch.no_grad():
+            d2 = (queries.detach()[query_idx] - points.detach()[point_idx]).square().sum(-1)
+            keep = d2 < self.radius**2
+        return query_idx[keep], point_idx[keep]

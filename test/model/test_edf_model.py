@@ -1,0 +1,345 @@
+"""Numerical tests of the EDF model: equivariance, locality, gradients, checkpoints.
+
+Float64 unless stated; small clouds so the file runs in well under a minute.
+Equivariance under SE(3) is checked by one helper (:func:`assert_rel_close`
+on both sides of the symmetry); e3nn's ``assert_equivariant`` covers the
+encoder, where only rotations (and parity) act.
+"""
+
+from pathlib import Path
+
+import pytest
+import torch
+from e3nn import o3
+from e3nn.util.test import assert_equivariant
+
+from edf_ros.config import config_from_dict, config_to_dict
+from edf_ros.geometry import (
+    random_rotation,
+    random_transform,
+    se3_exp,
+    transform_inverse,
+    transform_points,
+)
+from edf_ros.model import (
+    CheckpointError,
+    EDFConfig,
+    EDFModel,
+    WignerD,
+    load_checkpoint,
+    load_model_config,
+    rotate_irreps,
+    save_checkpoint,
+)
+from edf_ros.model._neighbors import CellGrid
+
+REPO = Path(__file__).resolve().parents[2]
+F64 = torch.float64
+
+
+def small_config(mode: str, descriptor: str = "3x0e+2x1o+2x2e+1x3o", **extra) -> EDFConfig:
+    encoder = {
+        "irreps_hidden": "4x0e+3x1o+2x2e+1x3o",
+        "radius_cm": 2.0,
+        "num_layers": 2,
+        "num_basis": 6,
+        "radial_hidden": 8,
+        "num_neighbors": 8.0,
+    }
+    field = {"radius_cm": 1.5, "directional_channels": 2}
+    data = {
+        "mode": mode,
+        "descriptor_irreps": descriptor,
+        "scene_encoder": encoder,
+        "grasp_encoder": encoder,
+        "key_field": field,
+        "query_field": field,
+        "num_query_points": 3,
+        **extra,
+    }
+    return config_from_dict(EDFConfig, data)
+
+
+def make_model(config: EDFConfig, dtype=F64) -> EDFModel:
+    """Build under ``dtype`` as default, so e3nn's constant buffers get its precision."""
+    torch.manual_seed(1)
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(dtype)
+    try:
+        model = EDFModel(config)
+    finally:
+        torch.set_default_dtype(previous)
+    with torch.no_grad():  # nonzero vacuum and channel weights, so they are exercised
+        for field in [model.key_field] + ([model.query_field] if config.mode == "place" else []):
+            field.vacuum.normal_()
+        model.channel_logits.normal_(std=0.3)
+    return model
+
+
+@pytest.fixture(scope="module")
+def pick_model() -> EDFModel:
+    return make_model(small_config("pick"))
+
+
+@pytest.fixture(scope="module")
+def place_model() -> EDFModel:
+    return make_model(small_config("place"))
+
+
+@pytest.fixture(scope="module")
+def type0_model() -> EDFModel:
+    return make_model(small_config("place", descriptor="8x0e"))
+
+
+def ball(n: int, radius_m: float, generator: torch.Generator, dtype=F64) -> torch.Tensor:
+    direction = torch.randn(n, 3, generator=generator, dtype=dtype)
+    direction = direction / direction.norm(dim=1, keepdim=True)
+    return direction * radius_m * torch.rand(n, 1, generator=generator, dtype=dtype) ** (1 / 3)
+
+
+def clouds(seed: int = 0, dtype=F64):
+    g = torch.Generator().manual_seed(seed)
+    scene = ball(80, 0.03, g, dtype), torch.rand(80, 3, generator=g, dtype=dtype)
+    grasp = ball(40, 0.02, g, dtype), torch.rand(40, 3, generator=g, dtype=dtype)
+    poses = random_transform(16, (-0.01,) * 3, (0.01,) * 3, g, dtype)
+    delta = random_transform(1, (-0.2,) * 3, (0.2,) * 3, g, dtype)[0]
+    return scene, grasp, poses, delta
+
+
+def energy(model, scene, grasp, poses):
+    return model.energy(
+        poses, model.encode_scene_points(*scene), model.encode_grasp_points(*grasp)
+    )
+
+
+def assert_rel_close(actual: torch.Tensor, expected: torch.Tensor, rtol: float) -> None:
+    scale = expected.abs().max().clamp_min(1e-12)
+    error = (actual - expected).abs().max() / scale
+    assert error <= rtol, f"relative error {error:.3e} > {rtol:.0e}"
+
+
+def moved(cloud, transform):
+    return transform_points(transform, cloud[0]), cloud[1]
+
+
+# ---------------------------------------------------------------- building blocks
+
+
+def test_wigner_is_e3nn_representation():
+    rotations = random_rotation(5, torch.Generator().manual_seed(0), F64)
+    wigner = WignerD(3).to(F64)
+    ours, products = wigner(rotations), wigner(rotations[:1] @ rotations[1:2])
+    for l in range(4):  # noqa: E741
+        reference = o3.Irrep(l, (-1) ** l).D_from_matrix(rotations)
+        assert torch.allclose(ours[l], reference, atol=1e-6)  # e3nn's own accuracy is ~1e-7
+        assert torch.allclose(products[l][0], ours[l][0] @ ours[l][1], atol=1e-12)
+        eye = torch.eye(2 * l + 1, dtype=F64)
+        assert torch.allclose(ours[l][2] @ ours[l][2].T, eye, atol=1e-12)
+
+
+def test_cell_grid_pairs_are_exactly_the_radius_neighbours():
+    g = torch.Generator().manual_seed(0)
+    points = torch.rand(300, 3, generator=g, dtype=F64) * 10
+    queries = torch.rand(500, 3, generator=g, dtype=F64) * 14 - 2
+    grid = CellGrid(points, 1.3)
+    query_idx, point_idx = grid.pairs(queries, points)
+    expected = (torch.cdist(queries, points) < 1.3).nonzero()
+    found = torch.stack((query_idx, point_idx), 1)
+    assert found.tolist() == expected.tolist()
+
+
+def test_encoder_is_rotation_equivariant(place_model):
+    encoder = place_model.scene_encoder
+    g = torch.Generator().manual_seed(2)
+    points = ball(40, 3.0, g)
+    features = torch.rand(40, 4, generator=g, dtype=F64)
+    assert_equivariant(
+        encoder,
+        args_in=[points, features],
+        irreps_in=["1o", "4x0e"],
+        irreps_out=[encoder.irreps_out],
+        tolerance=1e-5,  # e3nn's D_from_matrix (Euler angles) is itself only ~1e-7 accurate
+    )
+
+
+# ---------------------------------------------------------------- equivariance
+
+
+@pytest.mark.parametrize("name", ["pick_model", "place_model", "type0_model"])
+def test_left_equivariance(name, request):
+    model = request.getfixturevalue(name)
+    scene, grasp, poses, delta = clouds()
+    reference = energy(model, scene, grasp, poses)
+    assert reference.std() > 1e-3 * reference.abs().mean()  # poses see different fields
+    moved_energy = energy(model, moved(scene, delta), grasp, delta @ poses)
+    assert_rel_close(moved_energy, reference, 1e-6)
+
+
+@pytest.mark.parametrize("name", ["place_model", "type0_model"])
+def test_right_equivariance(name, request):
+    model = request.getfixturevalue(name)
+    scene, grasp, poses, delta = clouds(seed=1)
+    reference = energy(model, scene, grasp, poses)
+    moved_energy = energy(model, scene, moved(grasp, delta), poses @ transform_inverse(delta))
+    assert_rel_close(moved_energy, reference, 1e-6)
+
+
+def test_left_equivariance_float32():
+    model = make_model(small_config("place"), torch.float32)
+    scene, grasp, poses, delta = clouds(dtype=torch.float32)
+    reference = energy(model, scene, grasp, poses)
+    assert_rel_close(energy(model, moved(scene, delta), grasp, delta @ poses), reference, 1e-3)
+
+
+def test_key_field_equivariance_per_type(place_model):
+    model = place_model
+    scene, _, _, delta = clouds(seed=3)
+    positions = ball(50, 0.03, torch.Generator().manual_seed(4))
+    phi = model.key_descriptors(model.encode_scene_points(*scene), positions)
+    phi_moved = model.key_descriptors(
+        model.encode_scene_points(*moved(scene, delta)), transform_points(delta, positions)
+    )
+    irreps = model.irreps_descriptor
+    rotated = rotate_irreps(irreps, model.wigner(delta[None, :3, :3]), phi)[0]
+    for (_, ir), sl in zip(irreps, irreps.slices(), strict=True):
+        assert phi[:, sl].abs().max() > 1e-3, f"type {ir} is identically zero"
+        assert_rel_close(phi_moved[:, sl], rotated[:, sl], 1e-6)
+
+
+def test_key_field_is_vacuum_far_away(place_model):
+    model = place_model
+    scene, *_ = clouds()
+    far = torch.tensor([[0.5, 0.0, 0.0], [0.0, -0.2, 0.3]], dtype=F64)
+    phi = model.key_descriptors(model.encode_scene_points(*scene), far)
+    vacuum = model.key_field.vacuum_vector(F64)
+    assert vacuum.abs().max() > 0
+    assert torch.equal(phi, vacuum.expand_as(phi))
+
+
+# ---------------------------------------------------------------- locality and gradients
+
+
+@pytest.mark.parametrize("name", ["pick_model", "place_model"])
+def test_locality(name, request):
+    model = request.getfixturevalue(name)
+    g = torch.Generator().manual_seed(5)
+    near = ball(60, 0.03, g)
+    far = ball(30, 0.03, g) + torch.tensor([0.3, 0.0, 0.0], dtype=F64)
+    xyz = torch.cat((near, far))
+    rgb = torch.rand(len(xyz), 3, generator=g, dtype=F64)
+    grasp = ball(40, 0.02, g), torch.rand(40, 3, generator=g, dtype=F64)
+    poses = random_transform(8, (-0.005,) * 3, (0.005,) * 3, g, F64)
+    grasp_reach = model.encode_grasp_points(*grasp).query_points_m.detach().norm(dim=1).max()
+    gap = 0.3 - 0.03 - 0.03 - 0.005 * 3**0.5 - float(grasp_reach)
+    assert gap > model.receptive_radius_m  # the far cluster is out of reach
+    reference = energy(model, (xyz, rgb), grasp, poses)
+    shifted = xyz.clone()
+    shifted[60:] += torch.tensor([0.0, 0.05, 0.02], dtype=F64)
+    rgb_far = rgb.clone()
+    rgb_far[60:] = 1 - rgb_far[60:]
+    assert torch.equal(energy(model, (shifted, rgb_far), grasp, poses), reference)
+    # a nearby point moved by 5 mm changes the energy
+    nudged = xyz.clone()
+    closest = (near - poses[0, :3, 3]).norm(dim=1).argmin()
+    nudged[closest] += torch.tensor([0.005, 0.0, 0.0], dtype=F64)
+    assert (energy(model, (nudged, rgb), grasp, poses) - reference).abs().max() > 1e-6
+
+
+@pytest.mark.parametrize("name", ["pick_model", "place_model"])
+def test_pose_gradient_matches_finite_differences(name, request):
+    model = request.getfixturevalue(name)
+    scene, grasp, poses, _ = clouds(seed=6)
+    scene_enc = model.encode_scene_points(*scene)
+    grasp_enc = model.encode_grasp_points(*grasp)
+    grasp_enc = type(grasp_enc)(*(t.detach() for t in vars(grasp_enc).values()))
+    twist = torch.zeros(len(poses), 6, dtype=F64, requires_grad=True)
+    e = model.energy(se3_exp(twist) @ poses, scene_enc, grasp_enc)
+    (grad,) = torch.autograd.grad(e.sum(), twist)
+    assert torch.isfinite(grad).all() and grad.abs().max() > 0
+    direction = torch.randn(len(poses), 6, generator=torch.Generator().manual_seed(7), dtype=F64)
+    step = 1e-6
+    with torch.no_grad():
+        plus = model.energy(se3_exp(step * direction) @ poses, scene_enc, grasp_enc)
+        minus = model.energy(se3_exp(-step * direction) @ poses, scene_enc, grasp_enc)
+    numeric = (plus - minus) / (2 * step)
+    assert_rel_close((grad * direction).sum(1), numeric, 1e-5)
+
+
+def test_parameter_gradients_reach_encoders(place_model):
+    scene, grasp, poses, _ = clouds(seed=8)
+    place_model.zero_grad()
+    energy(place_model, scene, grasp, poses).sum().backward()
+    for part in (place_model.scene_encoder, place_model.grasp_encoder, place_model.key_field):
+        grads = [p.grad for p in part.parameters() if p.grad is not None]
+        assert grads and all(torch.isfinite(g).all() for g in grads)
+        assert max(g.abs().max() for g in grads) > 0
+    place_model.zero_grad()
+
+
+def test_type0_ablation_has_the_same_interface(type0_model, place_model):
+    scene, grasp, poses, _ = clouds()
+    e0, e = energy(type0_model, scene, grasp, poses), energy(place_model, scene, grasp, poses)
+    assert e0.shape == e.shape == (len(poses),)
+    assert type0_model.irreps_descriptor.lmax == 0
+    assert len(type0_model.key_field.mix) == 0
+
+
+# ---------------------------------------------------------------- configs and checkpoints
+
+
+def test_yaml_configs_load_and_build():
+    for path, section in [
+        ("model.yaml", "pick"),
+        ("model.yaml", "place"),
+        ("model_type0.yaml", "pick"),
+        ("model_type0.yaml", "place"),
+    ]:
+        config = load_model_config(REPO / "config" / path, section)
+        assert config.mode == section
+    assert load_model_config(REPO / "config/model_type0.yaml", "place").irreps_descriptor.lmax == 0
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="mode"):
+        EDFConfig(mode="stack")
+    with pytest.raises(ValueError, match="descriptor_irreps"):
+        EDFConfig(descriptor_irreps="ten vectors")
+
+
+def test_checkpoint_round_trip(tmp_path, place_model):
+    path = tmp_path / "model.pt"
+    digest = save_checkpoint(place_model, path)
+    loaded = load_checkpoint(path, expected_config=place_model.config)
+    assert len(digest) == 64 and loaded.dtype == F64
+    scene, grasp, poses, _ = clouds()
+    assert torch.equal(
+        energy(loaded, scene, grasp, poses), energy(place_model, scene, grasp, poses)
+    )
+    payload = torch.load(path, weights_only=True)
+    assert payload["format_version"] == 1 and payload["content_hash"] == digest
+
+
+def test_checkpoint_refuses_mismatched_config(tmp_path, place_model):
+    path = tmp_path / "model.pt"
+    save_checkpoint(place_model, path)
+    other = config_to_dict(place_model.config)
+    other["key_field"]["radius_cm"] = 3.0
+    with pytest.raises(CheckpointError, match=r"key_field\.radius_cm: expected 3\.0"):
+        load_checkpoint(path, expected_config=config_from_dict(EDFConfig, other))
+
+
+def test_checkpoint_refuses_corrupt_files(tmp_path, pick_model):
+    path = tmp_path / "model.pt"
+    save_checkpoint(pick_model, path)
+    payload = torch.load(path, weights_only=True)
+    payload["state_dict"]["pick_descriptor"] += 1.0
+    torch.save(payload, tmp_path / "edited.pt")
+    with pytest.raises(CheckpointError, match="hash"):
+        load_checkpoint(tmp_path / "edited.pt")
+    (tmp_path / "truncated.pt").write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_checkpoint(tmp_path / "truncated.pt")
+    payload["format_version"] = 99
+    torch.save(payload, tmp_path / "future.pt")
+    with pytest.raises(CheckpointError, match="format version 99"):
+        load_checkpoint(tmp_path / "future.pt")
