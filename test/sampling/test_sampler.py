@@ -33,7 +33,9 @@ def bimodal_energy(modes, weights):
     log_weights = torch.log(torch.tensor(weights, dtype=torch.float64))
 
     def energy(poses):
-        terms = torch.stack([lw - mode(poses) for lw, mode in zip(log_weights, modes)], dim=-1)
+        terms = torch.stack(
+            [lw - mode(poses) for lw, mode in zip(log_weights, modes, strict=True)], dim=-1
+        )
         return -torch.logsumexp(terms, dim=-1)
 
     return energy
