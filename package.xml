@@ -15,16 +15,14 @@
   <depend>visualization_msgs</depend>
   <depend>edf_interfaces</depend>
 
-  <!-- Python libraries, by rosdep key where one exists. torch (CPU 2.13.0),
-       e3nn and pybullet have no rosdep keys: install them from requirements.txt. -->
+  <!-- Python libraries, by rosdep key where one exists. torch==2.13.0, e3nn,
+       pybullet and manifold3d are installed from requirements.txt (pinned). -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-trimesh</exec_depend>
-  <exec_depend>python3-pytorch-pip</exec_depend>
-  <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-trimesh-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
