@@ -1,0 +1,331 @@
+"""One pick-and-place episode: the interface the evaluation runner and the mock robot use.
+
+::
+
+    episode = Episode("mug", "full", seed=3)
+    scene = episode.observe_scene()                  # PointCloud, frame "world"
+    pick = episode.execute_pick(T_world_gripper)     # StageResult(success, reason)
+    grasp = episode.observe_grasp()                  # PointCloud, frame "gripper"
+    scene = episode.observe_scene()                  # the scene at place time
+    place = episode.execute_place(T_world_gripper)   # StageResult
+    episode.close()
+
+Poses are (4, 4) numpy transforms ``T_world_gripper`` of the gripper frame
+documented in :mod:`edf_ros.sim.gripper`. Stages never raise on a bad pose:
+invalid, unreachable or colliding poses come back as failed results with a
+reason. ``expert_pick_pose()`` / ``expert_place_pose()`` give the scripted
+demonstrator's answer for the current state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from edf_ros.geometry import PointCloud
+from edf_ros.sim.cameras import fuse, look_at_cameras
+from edf_ros.sim.config import SimConfig
+from edf_ros.sim.gripper import Gripper
+from edf_ros.sim.scenarios import Scene, _park_pose, build_scene
+from edf_ros.sim.tasks.base import DEMO_MODES, FIXTURE, TARGET, GraspCandidate, StageResult
+
+__all__ = ["Episode"]
+
+
+def _translate(T: np.ndarray, offset_world: np.ndarray) -> np.ndarray:
+    out = T.copy()
+    out[:3, 3] = out[:3, 3] + offset_world
+    return out
+
+
+def _check_pose(T) -> str:
+    """Why ``T`` is not a rigid transform, or an empty string."""
+    try:
+        T = np.asarray(T, dtype=np.float64)
+    except (TypeError, ValueError):
+        return "pose is not numeric"
+    if T.shape != (4, 4):
+        return f"pose must be a (4, 4) matrix, got shape {T.shape}"
+    if not np.isfinite(T).all():
+        return "pose contains NaN or infinite values"
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0:
+        return "pose rotation is not orthonormal with det +1"
+    if np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9:
+        return "pose last row must be [0, 0, 0, 1]"
+    return ""
+
+
+class Episode:
+    """A scene of ``task`` in ``scenario`` built from ``seed``, and its two stages.
+
+    Args:
+        task: ``mug``, ``bowl`` or ``bottle``.
+        scenario: ``upright``, ``pose``, ``instance``, ``distractor`` or ``full``.
+        seed: the scene's seed; the same seed gives the same scene bit for bit.
+        config: sim settings (cameras, gripper, execution); defaults if ``None``.
+    """
+
+    def __init__(self, task: str, scenario: str, seed: int, config: SimConfig | None = None):
+        self.config = config or SimConfig()
+        self.scene: Scene = build_scene(task, scenario, seed, self.config)
+        self.world, self.gripper = self.scene.world, self.scene.gripper
+        self.task = self.scene.task
+        self.holding = False
+        self.pick_result: StageResult | None = None
+        self.place_result: StageResult | None = None
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> Episode:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ observations
+
+    def observe_scene(self) -> PointCloud:
+        """Fused scene cloud, world frame, cropped to the workspace (table included).
+
+        The gripper is parked above the crop box while the cameras look.
+        """
+        cloud, _ = self.render_scene()
+        return cloud
+
+    def render_scene(self) -> tuple[PointCloud, list[np.ndarray]]:
+        """The scene cloud and the cameras' RGB images ``(H, W, 3)`` uint8."""
+        if not self.holding:
+            self.gripper.teleport(_park_pose(self.config))
+        cams = self.config.cameras
+        centre = np.array([0.0, 0.0, 0.05])
+        cameras = look_at_cameras(
+            centre,
+            cams.scene_distance_m,
+            list(cams.scene_yaws_deg),
+            [cams.scene_pitch_deg] * len(cams.scene_yaws_deg),
+            cams.scene_width,
+            cams.scene_height,
+            cams.scene_fov_deg,
+        )
+        lo, hi = np.array(self.config.workspace_min), np.array(self.config.workspace_max)
+        return fuse(self.world, cameras, lo, hi, cams.voxel_size_m)
+
+    def observe_grasp(self) -> PointCloud:
+        """Cloud of the gripper and what it holds, from 6 cameras around it, gripper frame."""
+        cams = self.config.cameras
+        T = self.gripper.pose()
+        centre = T[:3, 3]
+        yaws = [0, 60, 120, 180, 240, 300]
+        pitches = [-45, 30, -45, 30, -45, 30]
+        cameras = look_at_cameras(
+            centre, cams.grasp_distance_m, yaws, pitches, cams.grasp_width, cams.grasp_height
+        )
+        half = np.full(3, cams.grasp_crop_m)
+        cloud, _ = fuse(self.world, cameras, centre - half, centre + half, cams.voxel_size_m)
+        return cloud.transformed(np.linalg.inv(T), frame_id="gripper")
+
+    # ------------------------------------------------------------ stages
+
+    def execute_pick(self, T_world_gripper: np.ndarray) -> StageResult:
+        """Approach from the pre-grasp offset, close, lift, then judge the pick."""
+        result = self._pick(T_world_gripper)
+        if result:
+            result = self._park_holding()
+        self.pick_result = result
+        return result
+
+    def execute_place(self, T_world_gripper: np.ndarray) -> StageResult:
+        """Carry the held object to the place pose via the pre-place pose, open, retreat, judge."""
+        if not self.holding:
+            result = StageResult(False, "no object held (the pick failed or did not run)")
+        else:
+            result = self._place(T_world_gripper)
+        self.place_result = result
+        return result
+
+    # ------------------------------------------------------------ the expert
+
+    def expert_pick_pose(
+        self, mode: str = "rim", rng: np.random.Generator | None = None
+    ) -> np.ndarray | None:
+        """The demonstrator's grasp for the target as it lies now, or ``None`` if none is free.
+
+        Args:
+            mode: ``fixed`` (always the same spot: low-variance unimodal), ``rim``
+                (anywhere on the rim: diverse, consistent), ``rim_or_handle``
+                (rim or handle: diverse, inconsistent).
+            rng: chooses among the feasible grasps (``fixed`` ignores it).
+        """
+        if mode not in DEMO_MODES:
+            raise ValueError(f"unknown demonstration mode {mode!r}; choose from {DEMO_MODES}")
+        rng = rng or np.random.default_rng(self.scene.seed)
+        T_object = self.world.object_pose(TARGET)
+        feasible: list[tuple[float, GraspCandidate, np.ndarray]] = []
+        for candidate in self.task.grasp_candidates(self.scene.target, mode):
+            T = T_object @ candidate.T_object_gripper
+            if self._grasp_feasible(T):
+                # prefer grasps from above: lower palms hit the table and the support
+                score = candidate.preference + 2.0 * (1.0 + T[2, 2])
+                feasible.append((score, candidate, T))
+        if not feasible:
+            return None
+        if mode == "fixed":
+            return min(feasible, key=lambda item: item[0])[2]
+        if mode == "rim_or_handle":
+            labels = sorted({c.label for _, c, _ in feasible})
+            label = labels[int(rng.integers(len(labels)))]
+            feasible = [f for f in feasible if f[1].label == label]
+        good = sorted(feasible, key=lambda item: item[0])[: max(1, len(feasible) // 2 + 1)]
+        return good[int(rng.integers(len(good)))][2]
+
+    def expert_place_pose(self) -> np.ndarray | None:
+        """Gripper pose that puts the held object at the task's goal, or ``None``."""
+        if not self.holding:
+            return None
+        T_gripper = self.gripper.pose()
+        T_gripper_object = np.linalg.inv(T_gripper) @ self.world.object_pose(TARGET)
+        best = None
+        for T_goal in self.task.place_targets(self.world, self.scene.target):
+            T = T_goal @ np.linalg.inv(T_gripper_object)
+            if not self._reachable(T):
+                continue
+            angle = np.linalg.norm(Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec())
+            score = angle - 3.0 * (-T[2, 2])  # the approach axis pointing down is easiest
+            if best is None or score < best[0]:
+                best = (score, T)
+        return None if best is None else best[1]
+
+    # ------------------------------------------------------------ internals
+
+    def _reachable(self, T: np.ndarray) -> bool:
+        lo, hi = self.config.execution.reach_min, self.config.execution.reach_max
+        return bool(np.all(T[:3, 3] >= lo) and np.all(T[:3, 3] <= hi))
+
+    def _grasp_feasible(self, T: np.ndarray) -> bool:
+        ex = self.config.execution
+        pre = T @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -ex.pregrasp_offset_m], [0, 0, 0, 1]])
+        if not (self._reachable(T) and self._reachable(pre)):
+            return False
+        saved = self.gripper.pose()
+        try:
+            self.gripper.teleport(pre)
+            if any(d < 0.002 for d in self._clearances().values()):
+                return False
+            self.gripper.teleport(T)
+            clear = self._clearances()
+            return all(d > 0.002 for name, d in clear.items() if name != TARGET) and clear.get(
+                TARGET, 1.0
+            ) > -0.001
+        finally:
+            self.gripper.teleport(saved)
+
+    def _clearances(self) -> dict[str, float]:
+        self.world.client.performCollisionDetection()
+        return self.world.penetrations(self.gripper.body, margin_m=0.01)
+
+    def _pick(self, T) -> StageResult:
+        if self.pick_result is not None:
+            return StageResult(False, "pick already executed in this episode")
+        why = _check_pose(T)
+        if why:
+            return StageResult(False, f"invalid pick pose: {why}")
+        T = np.asarray(T, dtype=np.float64)
+        ex = self.config.execution
+        pre = T.copy()
+        pre[:3, 3] -= ex.pregrasp_offset_m * T[:3, 2]
+        if not self._reachable(T) or not self._reachable(pre):
+            return StageResult(False, "unreachable: pick pose outside the gripper's reach box")
+        start_z = self.world.object_pose(TARGET)[2, 3]
+        self.gripper.set_opening(self.config.gripper.max_opening_m)
+        self.gripper.teleport(pre)
+        hits = {n: d for n, d in self._clearances().items() if d < 0}
+        if hits:
+            return StageResult(False, f"pre-grasp pose collides with {', '.join(sorted(hits))}")
+        failure = self._move(T, allowed={TARGET})
+        if failure:
+            return failure
+        self.gripper.set_opening(0.0)
+        self.world.step(self.world.steps_for(0.5))
+        lifted = _translate(T, np.array([0, 0, ex.lift_height_m]))
+        failure = self._move(lifted, allowed={TARGET}, check_contacts=False)
+        if failure:
+            return failure
+        self.world.step(self.world.steps_for(0.3))
+        rise = self.world.object_pose(TARGET)[2, 3] - start_z
+        if self.gripper.fingers_touch(TARGET) == 0:
+            return StageResult(False, f"object not in the gripper after the lift (rose {rise:.3f} m)")
+        if rise < ex.pick_success_rise_m:
+            return StageResult(False, f"object rose only {rise:.3f} m")
+        self.holding = True
+        return StageResult(True)
+
+    def _park_holding(self) -> StageResult:
+        """Carry the grasped object up to the observation height (off the scene cameras)."""
+        T = self.gripper.pose()
+        T[:3, 3] = [T[0, 3] * 0.3, T[1, 3] * 0.3, self.config.execution.observe_height_m]
+        self._move(T, allowed=set(), check_contacts=False)
+        self.world.step(self.world.steps_for(0.2))
+        if self.gripper.fingers_touch(TARGET) == 0:
+            self.holding = False
+            return StageResult(False, "object slipped out of the gripper while carried")
+        return StageResult(True)
+
+    def _place(self, T) -> StageResult:
+        why = _check_pose(T)
+        if why:
+            return StageResult(False, f"invalid place pose: {why}")
+        T = np.asarray(T, dtype=np.float64)
+        ex = self.config.execution
+        pre = _translate(T, self.task.preplace_offset(self.world, ex.preplace_offset_m))
+        if not self._reachable(T) or not self._reachable(pre):
+            return StageResult(False, "unreachable: place pose outside the gripper's reach box")
+        above = pre.copy()
+        above[2, 3] = max(pre[2, 3], self.config.execution.observe_height_m - 0.2)
+        for goal in (above, pre, T):
+            failure = self._move(goal, allowed={TARGET})
+            if failure:
+                return failure
+        self.gripper.set_opening(self.config.gripper.max_opening_m)
+        self.world.step(self.world.steps_for(0.4))
+        self.holding = False
+        retreat = T.copy()
+        retreat[:3, 3] -= ex.retreat_m * T[:3, 2]
+        failure = self._move(retreat, allowed={TARGET, FIXTURE}, check_contacts=False)
+        self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
+        if failure:
+            return StageResult(False, f"retreat after release failed: {failure.reason}")
+        return self.task.check_place(self.world, ex)
+
+    def _move(
+        self, goal: np.ndarray, allowed: set[str], check_contacts: bool = True
+    ) -> StageResult | None:
+        """Drive the gripper along a straight line to ``goal``; a failure result or None."""
+        g: Gripper = self.gripper
+        start = g.pose()
+        distance = np.linalg.norm(goal[:3, 3] - start[:3, 3])
+        rotations = Rotation.from_matrix(np.stack([start[:3, :3], goal[:3, :3]]))
+        angle = np.linalg.norm((rotations[0].inv() * rotations[1]).as_rotvec())
+        duration = max(distance / g.config.speed_m_s, angle / g.config.angular_speed_rad_s, 0.05)
+        n = self.world.steps_for(duration)
+        slerp = Slerp([0.0, 1.0], rotations)
+        ignore = allowed | {Gripper.NAME}
+        force_limit = self.config.execution.collision_force_n
+        for i in range(1, n + 1):
+            s = i / n
+            T = np.eye(4)
+            T[:3, :3] = slerp([s]).as_matrix()[0]
+            T[:3, 3] = (1 - s) * start[:3, 3] + s * goal[:3, 3]
+            g.command(T)
+            self.world.step()
+            if check_contacts:
+                for point in self.world.client.getContactPoints(bodyA=g.body):
+                    name = self.world.name_of(point[2])
+                    if name not in ignore and point[9] > force_limit:
+                        return StageResult(False, f"gripper collided with {name}")
+        self.world.step(self.world.steps_for(0.1))
+        error = np.linalg.norm(g.pose()[:3, 3] - goal[:3, 3])
+        if error > 0.01:
+            return StageResult(False, f"motion blocked {error:.3f} m short of its goal")
+        return None

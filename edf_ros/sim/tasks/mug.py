@@ -1,0 +1,153 @@
+"""Mug task: pick a mug, hang it by its handle on a hanger with a tilted peg.
+
+The hanger is built from primitives (base plate, vertical post, peg tilted up
+by ``PEG_TILT_DEG``), so it simulates fast. Fixture frame: origin at the
+centre of the base on the table, the peg pointing along the fixture's ``+x``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from edf_ros.sim.config import ExecutionConfig
+from edf_ros.sim.objects import ShapeParams
+from edf_ros.sim.tasks.base import FIXTURE, TARGET, GraspCandidate, StageResult, Task
+from edf_ros.sim.tasks.base import gripper_frame, rim_grasps
+from edf_ros.sim.world import SimWorld, matrix_to_pose
+
+__all__ = ["MugTask"]
+
+PEG_TILT_DEG = 25.0
+PEG_LENGTH, PEG_RADIUS = 0.12, 0.005
+POST_RADIUS, POST_HEIGHT, POST_X = 0.01, 0.20, -0.04
+HANG_AT = 0.08  # distance along the peg from the post axis where the handle is placed
+
+
+def handle_hole(params: ShapeParams) -> tuple[np.ndarray, float]:
+    """Point in the handle hole just under its top inner edge, and the hole's half height."""
+    d = params.dims
+    a, b = d["handle_radius"], d["handle_tube"]
+    zc = d["height"] * d["handle_z_frac"]
+    r_at = d["radius"] + d["taper"] * d["handle_z_frac"]
+    xc = r_at - 0.003
+    x_hole = 0.5 * (r_at + xc + a - b)
+    top = zc + np.sqrt(max((a - b) ** 2 - (x_hole - xc) ** 2, 0.0))
+    return np.array([x_hole, 0.0, top - PEG_RADIUS - 0.004]), a - b
+
+
+class MugTask(Task):
+    """Hang a mug on the hanger's peg.
+
+    Demonstration modes: ``fixed`` grasps the rim opposite the handle; ``rim``
+    any rim spot; ``rim_or_handle`` any rim spot or the outer arc of the handle.
+    """
+
+    name = "mug"
+
+    def build_fixture(self, world, T_world_fixture, rng, cache_dir) -> dict:
+        c = world.client
+        tilt = np.radians(PEG_TILT_DEG)
+        direction = np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+        peg_quat = pb.getQuaternionFromEuler([0.0, np.pi / 2 - tilt, 0.0])
+        peg_centre = np.array([POST_X, 0, POST_HEIGHT - 0.01]) + 0.5 * PEG_LENGTH * direction
+        shapes = [
+            (pb.GEOM_BOX, {"halfExtents": [0.07, 0.06, 0.006]}, [0, 0, 0.006], [0, 0, 0, 1]),
+            (
+                pb.GEOM_CYLINDER,
+                {"radius": POST_RADIUS, "length": POST_HEIGHT},
+                [POST_X, 0, POST_HEIGHT / 2],
+                [0, 0, 0, 1],
+            ),
+            (
+                pb.GEOM_CYLINDER,
+                {"radius": PEG_RADIUS, "length": PEG_LENGTH},
+                peg_centre.tolist(),
+                list(peg_quat),
+            ),
+        ]
+        col = c.createCollisionShapeArray(
+            [s[0] for s in shapes],
+            halfExtents=[s[1].get("halfExtents", [0, 0, 0]) for s in shapes],
+            radii=[s[1].get("radius", 0) for s in shapes],
+            lengths=[s[1].get("length", 0) for s in shapes],
+            collisionFramePositions=[s[2] for s in shapes],
+            collisionFrameOrientations=[s[3] for s in shapes],
+        )
+        colour = [0.55, 0.35, 0.2, 1]
+        vis = c.createVisualShapeArray(
+            [s[0] for s in shapes],
+            halfExtents=[s[1].get("halfExtents", [0, 0, 0]) for s in shapes],
+            radii=[s[1].get("radius", 0) for s in shapes],
+            lengths=[s[1].get("length", 0) for s in shapes],
+            visualFramePositions=[s[2] for s in shapes],
+            visualFrameOrientations=[s[3] for s in shapes],
+            rgbaColors=[colour] * 3,
+        )
+        pos, quat = matrix_to_pose(T_world_fixture)
+        world.register(FIXTURE, c.createMultiBody(0, col, vis, pos, quat), dynamic=False)
+        c.changeDynamics(world.bodies[FIXTURE], -1, lateralFriction=1.0)
+        self.T_world_fixture = T_world_fixture
+        return {"kind": "hanger", "peg_tilt_deg": PEG_TILT_DEG, "peg_length": PEG_LENGTH}
+
+    def _peg(self) -> tuple[np.ndarray, np.ndarray]:
+        """Peg root point and unit direction, world frame."""
+        tilt = np.radians(PEG_TILT_DEG)
+        R = self.T_world_fixture[:3, :3]
+        root = self.T_world_fixture[:3, 3] + R @ np.array([POST_X, 0, POST_HEIGHT - 0.01])
+        return root, R @ np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+
+    def grasp_candidates(self, params: ShapeParams, mode: str) -> list[GraspCandidate]:
+        d = params.dims
+        rim = rim_grasps(d["radius"] + d["taper"] - d["wall"] / 2, d["height"], 0.015, np.pi)
+        # the rim next to the handle is blocked by it
+        rim = [g for g in rim if abs(np.arctan2(g.T_object_gripper[1, 3], g.T_object_gripper[0, 3])) > 0.6]
+        if mode != "rim_or_handle":
+            return rim
+        a, b = d["handle_radius"], d["handle_tube"]
+        zc = d["height"] * d["handle_z_frac"]
+        outer = np.array([d["radius"] + d["taper"] * d["handle_z_frac"] - 0.003 + a, 0, zc])
+        handle = []
+        for pitch in np.radians([0, 30, -30]):
+            approach = -np.array([np.cos(pitch), 0, np.sin(pitch)])
+            origin = outer + (b * 0.2) * approach
+            T = gripper_frame(origin, approach, np.array([0, 1.0, 0]))
+            handle.append(GraspCandidate(T, "handle", 5.0 + abs(pitch)))
+        return rim + handle
+
+    def place_targets(self, world: SimWorld, params: ShapeParams) -> list[np.ndarray]:
+        """Handle hole threaded on the peg, mug axis as upright as the peg allows, both sides."""
+        root, direction = self._peg()
+        up = np.array([0, 0, 1.0])
+        z = up - np.dot(up, direction) * direction
+        z /= np.linalg.norm(z)
+        point, _ = handle_hole(params)
+        targets = []
+        for y in (direction, -direction):
+            R = np.column_stack([np.cross(y, z), y, z])
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = root + HANG_AT * direction - R @ point
+            targets.append(T)
+        return targets
+
+    def preplace_offset(self, world: SimWorld, distance_m: float) -> np.ndarray:
+        """Out beyond the peg tip, so the handle slides onto the peg along it."""
+        _, direction = self._peg()
+        return distance_m * direction + np.array([0, 0, 0.01])
+
+    def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
+        world.step(world.steps_for(execution.hang_check_s))
+        touching = world.touching(TARGET)
+        if "table" in touching:
+            return StageResult(False, "mug fell onto the table")
+        if FIXTURE not in touching:
+            return StageResult(False, "mug is not on the hanger")
+        low, _ = world.aabb(TARGET)
+        base_top = self.T_world_fixture[2, 3] + 0.012
+        if low[2] < base_top + 0.002:
+            return StageResult(False, "mug rests on the hanger's base, not on the peg")
+        linear, angular = world.velocity(TARGET)
+        if linear > 0.05 or angular > 1.0:
+            return StageResult(False, f"mug still swinging ({angular:.2f} rad/s)")
+        return StageResult(True)
