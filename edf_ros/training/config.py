@@ -1,0 +1,80 @@
+"""Training configuration. Defaults live in config/train.yaml."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+__all__ = ["NegativeConfig", "TrainConfig"]
+
+ESTIMATORS = ("contrastive", "mcmc")
+
+
+@dataclass(frozen=True)
+class NegativeConfig:
+    """Where the contrastive estimator draws its negative poses."""
+
+    num_near: int = 192
+    """Negatives near the demonstrated pose (multi-scale Gaussian perturbations)."""
+    num_far: int = 64
+    """Negatives uniform over the scene's bounding box and SO(3)."""
+    near_rotation_std_rad: tuple[float, ...] = (0.05, 0.2, 0.6, 1.5)
+    """Rotation noise scales; each near negative takes one at random."""
+    near_translation_std_m: tuple[float, ...] = (0.004, 0.012, 0.03, 0.08)
+    """Translation noise scales, paired with the rotation scales above."""
+    far_margin_m: float = 0.05
+    """Margin added around the scene's bounding box for far negatives."""
+
+    def __post_init__(self) -> None:
+        if self.num_near < 0 or self.num_far < 0 or self.num_near + self.num_far == 0:
+            raise ValueError("need at least one negative (num_near + num_far > 0)")
+        if len(self.near_rotation_std_rad) != len(self.near_translation_std_m):
+            raise ValueError("near_rotation_std_rad and near_translation_std_m must pair up")
+        if (
+            not self.near_rotation_std_rad
+            or min(self.near_rotation_std_rad + self.near_translation_std_m) <= 0
+        ):
+            raise ValueError("noise scales must be positive and non-empty")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How one stage model (pick or place) is trained from demonstrations."""
+
+    iterations: int = 200
+    """Optimizer steps."""
+    demos_per_iteration: int = 2
+    """Demonstrations whose losses are averaged in one step."""
+    learning_rate: float = 3e-3
+    """Adam learning rate (cosine-decayed to 10% over the run)."""
+    estimator: str = "contrastive"
+    """'contrastive': softmax over the demo and proposal negatives (maximum likelihood with a
+    sampled partition function); 'mcmc': the paper's E(demo) - mean E(MCMC samples)."""
+    temperature: float = 1.0
+    """Energies are divided by this in the contrastive softmax."""
+    negatives: NegativeConfig = field(default_factory=NegativeConfig)
+    """Negative poses of the contrastive estimator."""
+    mcmc_sampler: str = "train_mcmc"
+    """Section of config/sampling.yaml for the MCMC estimator's short-run chains."""
+    point_jitter_voxels: float = 0.1
+    """Gaussian jitter of every point, in units of the stage's voxel size (paper: 0.1)."""
+    colour_jitter: float = 0.03
+    """Gaussian jitter of colours, clipped to [0, 1] (paper: 0.03)."""
+    voxel_resampling: bool = True
+    """Shift the voxel grid by a random offset before downsampling, per iteration."""
+    checkpoint_every: int = 50
+    """Save the weights and the resumable training state every this many iterations."""
+    seed: int = 0
+    """Seeds every random draw (per iteration, so a resumed run continues identically)."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1 or self.demos_per_iteration < 1 or self.checkpoint_every < 1:
+            raise ValueError("iterations, demos_per_iteration, checkpoint_every must be >= 1")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if not self.learning_rate > 0 or not self.temperature > 0:
+            raise ValueError("learning_rate and temperature must be > 0")
+        if self.point_jitter_voxels < 0 or self.colour_jitter < 0:
+            raise ValueError("jitter scales must be >= 0")
+        if not math.isfinite(self.learning_rate):
+            raise ValueError("learning_rate must be finite")

@@ -1,0 +1,289 @@
+"""Training one EDF stage model (pick or place) from a handful of demonstrations.
+
+The default estimator is contrastive maximum likelihood: for each demo, the
+energy of the demonstrated pose competes in a softmax against negatives drawn
+from a fixed proposal (multi-scale perturbations of the demo, plus uniform
+poses over the scene). This estimates the same gradient as the paper's
+-grad E(demo) + E_model[grad E], with the model expectation replaced by a
+self-normalized sum over proposal samples; no MCMC runs inside the loop, which
+is what takes the reference code hours. The paper's estimator (negatives from
+short-run MCMC chains of the current model) stays available as
+``estimator: mcmc``.
+
+Outputs in ``out_dir``: ``<stage>.pt`` (checkpoint with config and hash),
+``<stage>_state.pt`` (resumable optimizer state), ``<stage>_log.jsonl`` (one
+line per iteration), ``<stage>_curve.png`` and ``<stage>_train.yaml``.
+A run killed mid-way resumes from its last saved state when started again.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from edf_ros.config import config_to_dict, save_config
+from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
+from edf_ros.model import EDFModel, save_checkpoint
+from edf_ros.sampling import SamplerConfig, sample_poses
+from edf_ros.training.config import NegativeConfig, TrainConfig
+from edf_ros.training.data import StageExample, augment_cloud
+
+__all__ = ["far_negatives", "near_negatives", "train_stage"]
+
+STATE_FORMAT_VERSION = 1
+
+
+def near_negatives(pose: torch.Tensor, config: NegativeConfig, generator: torch.Generator):
+    """``(num_near, 4, 4)`` perturbations of ``pose (4, 4)``, each at one random noise scale."""
+    n = config.num_near
+    scales = torch.randint(len(config.near_rotation_std_rad), (n,), generator=generator)
+    rotation_std = torch.tensor(config.near_rotation_std_rad, dtype=pose.dtype)[scales, None]
+    translation_std = torch.tensor(config.near_translation_std_m, dtype=pose.dtype)[scales, None]
+    omega = torch.randn(n, 3, generator=generator, dtype=pose.dtype) * rotation_std
+    offset = torch.randn(n, 3, generator=generator, dtype=pose.dtype) * translation_std
+    return transform_from_rt(pose[:3, :3] @ so3_exp(omega), pose[:3, 3] + offset)
+
+
+def far_negatives(xyz: np.ndarray, config: NegativeConfig, generator: torch.Generator, dtype):
+    """``(num_far, 4, 4)`` poses, Haar rotation, translation uniform over the cloud's box."""
+    low = torch.as_tensor(xyz.min(axis=0) - config.far_margin_m, dtype=dtype)
+    high = torch.as_tensor(xyz.max(axis=0) + config.far_margin_m, dtype=dtype)
+    return random_transform(config.num_far, low, high, generator, dtype)
+
+
+def _atomic_torch_save(obj, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _StageRun:
+    def __init__(self, model, examples, config, out_dir, stage, mcmc_sampler):
+        self.model, self.examples, self.config = model, list(examples), config
+        self.out_dir, self.stage, self.mcmc_sampler = Path(out_dir), stage, mcmc_sampler
+        self.optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+        self.paths = {
+            kind: self.out_dir / name
+            for kind, name in {
+                "checkpoint": f"{stage}.pt",
+                "state": f"{stage}_state.pt",
+                "log": f"{stage}_log.jsonl",
+                "curve": f"{stage}_curve.png",
+                "config": f"{stage}_train.yaml",
+            }.items()
+        }
+
+    # ---------------------------------------------------------------- state
+
+    def resume(self) -> int:
+        path = self.paths["state"]
+        if not path.exists():
+            return 0
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        if state.get("format_version") != STATE_FORMAT_VERSION:
+            raise ValueError(f"{path}: unknown training-state format")
+        if state["train_config"] != config_to_dict(self.config):
+            raise ValueError(
+                f"{path}: saved with another training config; delete it or use a new --out"
+            )
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self._truncate_log(state["iteration"])
+        return int(state["iteration"])
+
+    def _truncate_log(self, iterations_done: int) -> None:
+        log = self.paths["log"]
+        if log.exists():
+            lines = log.read_text().splitlines()[:iterations_done]
+            log.write_text("".join(line + "\n" for line in lines))
+
+    def save(self, iteration: int) -> None:
+        save_checkpoint(self.model, self.paths["checkpoint"], metadata={"iteration": iteration})
+        state = {
+            "format_version": STATE_FORMAT_VERSION,
+            "iteration": iteration,
+            "train_config": config_to_dict(self.config),
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+        }
+        _atomic_torch_save(state, self.paths["state"])
+        plot_curve(self.paths["log"], self.paths["curve"], self.stage)
+
+    # ---------------------------------------------------------------- one step
+
+    def _encode(self, example: StageExample, rng: np.random.Generator):
+        cfg, model = self.config, self.model
+        scene = augment_cloud(
+            example.scene, model.config.scene_voxel_size_m, rng,
+            cfg.point_jitter_voxels, cfg.colour_jitter, cfg.voxel_resampling,
+        )  # fmt: skip
+        scene_encoding = model.encode_scene_points(scene.xyz, scene.rgb)
+        if model.config.mode == "pick":
+            return scene, scene_encoding, model.encode_grasp_points(None)
+        grasp = augment_cloud(
+            example.grasp, model.config.grasp_voxel_size_m, rng,
+            cfg.point_jitter_voxels, cfg.colour_jitter, cfg.voxel_resampling,
+        )  # fmt: skip
+        return scene, scene_encoding, model.encode_grasp_points(grasp.xyz, grasp.rgb)
+
+    def _loss(self, example, rng, generator):
+        cfg, model = self.config, self.model
+        scene, scene_encoding, grasp_encoding = self._encode(example, rng)
+        demo = torch.as_tensor(example.pose, dtype=model.dtype)
+        if cfg.estimator == "contrastive":
+            negatives = torch.cat(
+                (
+                    near_negatives(demo, cfg.negatives, generator),
+                    far_negatives(scene.xyz, cfg.negatives, generator, model.dtype),
+                )
+            )
+        else:
+            negatives = self._mcmc_negatives(scene, scene_encoding, grasp_encoding, generator)
+        energies = model.energy(torch.cat((demo[None], negatives)), scene_encoding, grasp_encoding)
+        if cfg.estimator == "contrastive":
+            logits = -energies / cfg.temperature
+            loss = -torch.log_softmax(logits, dim=0)[0]
+        else:
+            loss = energies[0] - energies[1:].mean()
+        rank = (energies[1:] < energies[0]).double().mean().item()
+        return loss, energies[0].item(), energies[1:].mean().item(), rank
+
+    def _mcmc_negatives(self, scene, scene_encoding, grasp_encoding, generator):
+        def energy(poses):
+            return self.model.energy(poses, scene_encoding, grasp_encoding)
+
+        low = scene.xyz.min(axis=0) - self.config.negatives.far_margin_m
+        high = scene.xyz.max(axis=0) + self.config.negatives.far_margin_m
+        result = sample_poses(energy, self.mcmc_sampler, tuple(low), tuple(high), generator)
+        return result.chain_poses.detach()
+
+    # ---------------------------------------------------------------- loop
+
+    def run(self, progress: bool) -> list[dict]:
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        save_config(self.config, self.paths["config"])
+        start_iteration = self.resume()
+        cfg = self.config
+        schedule = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer,
+            lambda i: (
+                0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(i, cfg.iterations) / cfg.iterations))
+            ),
+            last_epoch=start_iteration - 1 if start_iteration else -1,
+        )
+        bar = tqdm(
+            range(start_iteration, cfg.iterations), initial=start_iteration, total=cfg.iterations,
+            desc=f"train {self.stage}", disable=not progress, unit="it",
+        )  # fmt: skip
+        with self.paths["log"].open("a") as log:
+            for iteration in bar:
+                record = self._step(iteration)
+                record["lr"] = schedule.get_last_lr()[0]
+                schedule.step()
+                log.write(json.dumps(record) + "\n")
+                log.flush()
+                bar.set_postfix(loss=f"{record['loss']:.3f}", rank=f"{record['demo_rank']:.3f}")
+                if (iteration + 1) % cfg.checkpoint_every == 0 or iteration + 1 == cfg.iterations:
+                    self.save(iteration + 1)
+        if start_iteration >= cfg.iterations:
+            plot_curve(self.paths["log"], self.paths["curve"], self.stage)
+        return [json.loads(line) for line in self.paths["log"].read_text().splitlines()]
+
+    def _step(self, iteration: int) -> dict:
+        cfg = self.config
+        rng = np.random.default_rng([cfg.seed, iteration])
+        generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + iteration)
+        start = time.perf_counter()
+        chosen = rng.choice(
+            len(self.examples), min(cfg.demos_per_iteration, len(self.examples)), replace=False
+        )
+        self.optimizer.zero_grad()
+        totals = np.zeros(4)
+        for index in chosen:
+            loss, demo_energy, negative_energy, rank = self._loss(
+                self.examples[index], rng, generator
+            )
+            (loss / len(chosen)).backward()
+            totals += (loss.item(), demo_energy, negative_energy, rank)
+        torch.nn.utils.clip_grad_norm_(self.model.parameters(), 10.0)
+        self.optimizer.step()
+        loss, demo_energy, negative_energy, rank = totals / len(chosen)
+        return {
+            "iteration": iteration + 1,
+            "loss": loss,
+            "demo_energy": demo_energy,
+            "negative_energy": negative_energy,
+            "demo_rank": rank,
+            "seconds": time.perf_counter() - start,
+        }
+
+
+def plot_curve(log_path: Path, png_path: Path, title: str) -> None:
+    """Loss and demo rank against iteration, from the JSON-lines log."""
+    if not log_path.exists():
+        return
+    records = [json.loads(line) for line in log_path.read_text().splitlines() if line]
+    if not records:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    iterations = [r["iteration"] for r in records]
+    figure, (loss_axis, rank_axis) = plt.subplots(1, 2, figsize=(9, 3.2))
+    loss_axis.plot(iterations, [r["loss"] for r in records], lw=1)
+    loss_axis.set(xlabel="iteration", ylabel="loss", title=f"{title}: loss")
+    rank_axis.plot(iterations, [r["demo_rank"] for r in records], lw=1)
+    top = max(0.05, max(r["demo_rank"] for r in records))
+    rank_axis.set(xlabel="iteration", ylabel="negatives below the demo", ylim=(0, top))
+    rank_axis.set_title(f"{title}: demo rank")
+    figure.tight_layout()
+    figure.savefig(png_path, dpi=100)
+    plt.close(figure)
+
+
+def train_stage(
+    model: EDFModel,
+    examples: Sequence[StageExample],
+    config: TrainConfig,
+    out_dir: str | os.PathLike,
+    stage: str,
+    mcmc_sampler: SamplerConfig | None = None,
+    progress: bool = True,
+) -> list[dict]:
+    """Train ``model`` in place on ``examples``; resumes from ``out_dir`` if a state is there.
+
+    Args:
+        model: a fresh (or resumed) EDF model of the stage's mode.
+        examples: demonstrations of this stage (``grasp`` set for place).
+        config: the training configuration.
+        out_dir: folder for checkpoint, state, log, curve and config dump.
+        stage: 'pick' or 'place' (file names).
+        mcmc_sampler: short-run schedule for ``estimator: mcmc``.
+        progress: show a progress bar.
+
+    Returns:
+        The per-iteration log records of the whole run.
+    """
+    if not examples:
+        raise ValueError("no demonstrations to train on")
+    if model.config.mode == "place" and any(e.grasp is None or e.grasp.is_empty for e in examples):
+        raise ValueError("place training needs a non-empty grasp cloud in every example")
+    if config.estimator == "mcmc" and mcmc_sampler is None:
+        raise ValueError("estimator 'mcmc' needs a sampler config (mcmc_sampler)")
+    return _StageRun(model, examples, config, out_dir, stage, mcmc_sampler).run(progress)

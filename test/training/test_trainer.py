@@ -1,0 +1,120 @@
+"""A tiny training run lowers the demo's energy, logs, checkpoints and resumes."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from edf_ros.geometry import PointCloud, random_transform
+from edf_ros.model import EDFConfig, EDFModel, load_checkpoint
+from edf_ros.model._config import EncoderConfig
+from edf_ros.training import NegativeConfig, StageExample, TrainConfig, train_stage
+
+
+def small_model_config(mode="pick"):
+    encoder = EncoderConfig(irreps_hidden="8x0e+4x1o+2x2e", lmax=2, num_layers=1, radial_hidden=16)
+    return EDFConfig(
+        mode=mode, descriptor_irreps="8x0e+4x1o+2x2e", scene_encoder=encoder,
+        grasp_encoder=encoder, num_query_points=2,
+    )  # fmt: skip
+
+
+def synthetic_scene(rng, centre):
+    """A grey table with a red block on it; the demo grasps the block from above."""
+    table = np.c_[rng.uniform(-0.2, 0.2, (900, 2)), np.zeros(900)]
+    block = centre + rng.uniform(-0.02, 0.02, (200, 3)) + [0, 0, 0.02]
+    xyz = np.concatenate((table, block))
+    rgb = np.concatenate((np.full((900, 3), 0.5), np.tile([0.9, 0.1, 0.1], (200, 1))))
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach axis pointing down
+    pose[:3, 3] = centre + [0, 0, 0.03]
+    return StageExample(PointCloud(xyz, rgb, "world"), pose)
+
+
+@pytest.fixture
+def examples():
+    rng = np.random.default_rng(0)
+    return [synthetic_scene(rng, np.array(c)) for c in ([0.05, 0.0, 0.0], [-0.08, 0.06, 0.0])]
+
+
+def demo_rank(model, example, generator):
+    """Fraction of random poses whose energy is below the demo's."""
+    with torch.no_grad():
+        scene = model.encode_scene(example.scene)
+        poses = random_transform(300, (-0.2, -0.2, 0.0), (0.2, 0.2, 0.1), generator)
+        demo = torch.as_tensor(example.pose, dtype=torch.float32)[None]
+        energies = model.energy(torch.cat((demo, poses)), scene, model.encode_grasp(None))
+    return (energies[1:] < energies[0]).float().mean().item()
+
+
+@pytest.mark.slow
+def test_tiny_training_lowers_demo_energy_and_round_trips(examples, tmp_path):
+    torch.manual_seed(0)
+    model = EDFModel(small_model_config())
+    before = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+    config = TrainConfig(
+        iterations=40, demos_per_iteration=2, learning_rate=1e-2, checkpoint_every=20,
+        negatives=NegativeConfig(num_near=48, num_far=48),
+    )  # fmt: skip
+    log = train_stage(model, examples, config, tmp_path, "pick", progress=False)
+    after = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+    print("demo rank before", before, "after", after)
+    assert after < 0.05 and after < before, (before, after)
+    assert [r["iteration"] for r in log] == list(range(1, 41))
+    assert np.mean([r["loss"] for r in log[-10:]]) < np.mean([r["loss"] for r in log[:10]])
+    for name in (
+        "pick.pt",
+        "pick_state.pt",
+        "pick_log.jsonl",
+        "pick_curve.png",
+        "pick_train.yaml",
+    ):
+        assert (tmp_path / name).exists(), name
+    loaded_model = load_checkpoint(tmp_path / "pick.pt")
+    for key, value in model.state_dict().items():
+        assert torch.equal(loaded_model.state_dict()[key], value), key
+
+
+@pytest.mark.slow
+def test_interrupted_training_resumes_where_it_stopped(examples, tmp_path):
+    config = TrainConfig(
+        iterations=6, demos_per_iteration=1, checkpoint_every=3,
+        negatives=NegativeConfig(num_near=16, num_far=16),
+    )  # fmt: skip
+    torch.manual_seed(0)
+    full = EDFModel(small_model_config())
+    train_stage(full, examples, config, tmp_path / "full", "pick", progress=False)
+
+    torch.manual_seed(0)
+    first = EDFModel(small_model_config())
+    run_dir = tmp_path / "resumed"
+    # A kill right after the checkpoint at iteration 3; the in-memory model is then lost.
+    _train_until(first, examples, config, run_dir, stop_after=3)
+    torch.manual_seed(123)  # a fresh process would start from other random weights
+    second = EDFModel(small_model_config())
+    log = train_stage(second, examples, config, run_dir, "pick", progress=False)
+    assert [r["iteration"] for r in log] == list(range(1, 7))
+    for key, value in full.state_dict().items():
+        assert torch.allclose(second.state_dict()[key], value, atol=1e-6), key
+    lines = (run_dir / "pick_log.jsonl").read_text().splitlines()
+    assert [json.loads(line)["iteration"] for line in lines] == list(range(1, 7))
+
+
+def _train_until(model, examples, config, out_dir, stop_after):
+    """Run training but raise (like a kill) right after iteration ``stop_after`` is saved."""
+    from edf_ros.training import trainer
+
+    original = trainer._StageRun.save
+
+    def save_then_die(self, iteration):
+        original(self, iteration)
+        if iteration >= stop_after:
+            raise KeyboardInterrupt
+
+    trainer._StageRun.save = save_then_die
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train_stage(model, examples, config, out_dir, "pick", progress=False)
+    finally:
+        trainer._StageRun.save = original
