@@ -38,3 +38,22 @@ paper:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
+
+# Short-run chains for the MCMC training estimator (TrainConfig.estimator: mcmc).
+train_mcmc:
+  num_chains: 64
+  temperature: 1.0
+  mh_steps: 50
+  mh_rotation_std_rad: 0.785
+  mh_translation_std_m: 0.05
+  resample: false
+  langevin_steps: 20
+  langevin_rotation_dt: 0.001
+  langevin_translation_dt: 1.0e-5
+  langevin_max_rotation_step_rad: 0.2
+  langevin_max_translation_step_m: 0.02
+  refine_steps: 0
+  refine_rotation_lr: 0.02
+  refine_translation_lr: 0.002
+  merge_translation_m: 0.01
+  merge_angle_rad: 0.262

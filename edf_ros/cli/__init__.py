@@ -12,7 +12,12 @@ import importlib
 import sys
 
 # name -> (module, one-line help). Add a line here when a subcommand lands.
-SUBCOMMANDS: dict[str, tuple[str, str]] = {}
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demos": ("edf_ros.cli.demos", "collect scripted demonstrations in simulation"),
+    "sim": ("edf_ros.cli.sim", "look at simulated scenes (edf sim show ...)"),
+    "train": ("edf_ros.cli.train", "train a task's pick and place models from demonstrations"),
+    "infer": ("edf_ros.cli.infer", "ranked pick/place poses for a saved cloud, offline"),
+}
 
 
 def main(argv: list[str] | None = None) -> int:

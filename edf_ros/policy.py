@@ -1,0 +1,160 @@
+"""The EDF policy: checkpoints plus a sampling schedule, answering ranked poses.
+
+``EDFPolicy.infer(stage, scene, grasp)`` is the one call the CLI, the
+evaluation runner and the ROS inference node make. Stages are the paper's:
+``pick`` samples ``T_scene_gripper`` from the scene alone; ``place`` samples
+the gripper pose that puts the observed grasp (gripper frame) into the scene.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from edf_ros.config import load_config
+from edf_ros.geometry import PointCloud
+from edf_ros.model import CheckpointError, EDFModel, load_checkpoint
+from edf_ros.paths import config_path
+from edf_ros.sampling import SamplerConfig, sample_poses
+
+__all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError"]
+
+STAGES = ("pick", "place")
+
+
+class PolicyError(ValueError):
+    """A request the policy cannot serve (unknown stage, empty cloud, missing model)."""
+
+
+@dataclass
+class PoseCandidates:
+    """Distinct candidate poses, lowest energy first.
+
+    Attributes:
+        poses: (K, 4, 4) gripper poses in the scene's frame.
+        energies: (K,) energies (lower is better).
+        counts: (K,) sampler chains that ended at each pose.
+        frame_id: the scene's frame.
+        timings: seconds per step: encode_scene, encode_grasp, mh, langevin, refine,
+            merge, total.
+    """
+
+    poses: np.ndarray
+    energies: np.ndarray
+    counts: np.ndarray
+    frame_id: str
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def load_sampler_config(name: str = "default", path: str | os.PathLike | None = None):
+    """A named schedule from ``config/sampling.yaml`` (or ``path``)."""
+    return load_config(SamplerConfig, path or config_path("sampling.yaml"), name)
+
+
+class EDFPolicy:
+    """Pick and/or place models with the schedule that samples them.
+
+    Args:
+        models: ``{"pick": EDFModel, "place": EDFModel}`` (either may be absent).
+        sampler: the sampling schedule.
+        init_margin_m: chains start uniformly in the scene's bounding box grown by this.
+    """
+
+    def __init__(
+        self, models: dict[str, EDFModel], sampler: SamplerConfig, init_margin_m: float = 0.05
+    ) -> None:
+        unknown = set(models) - set(STAGES)
+        if unknown:
+            raise PolicyError(f"unknown stage(s) {sorted(unknown)}; stages are {STAGES}")
+        for stage, model in models.items():
+            if model.config.mode != stage:
+                raise PolicyError(f"the {stage} model was built for mode {model.config.mode!r}")
+            model.eval()
+        self.models, self.sampler, self.init_margin_m = models, sampler, init_margin_m
+
+    @classmethod
+    def from_checkpoint_dir(
+        cls, directory: str | os.PathLike, sampler: SamplerConfig | None = None
+    ) -> EDFPolicy:
+        """Load ``pick.pt`` and ``place.pt`` from ``directory`` (at least one must exist).
+
+        Raises:
+            PolicyError: no checkpoint in the folder, or one is unreadable (path and reason).
+        """
+        directory = Path(directory)
+        if not directory.is_dir():
+            raise PolicyError(f"checkpoint folder {directory} does not exist")
+        models = {}
+        for stage in STAGES:
+            path = directory / f"{stage}.pt"
+            if path.exists():
+                try:
+                    models[stage] = load_checkpoint(path)
+                except CheckpointError as error:
+                    raise PolicyError(f"cannot load {path}: {error}") from error
+        if not models:
+            raise PolicyError(f"{directory} holds neither pick.pt nor place.pt")
+        return cls(models, sampler or load_sampler_config())
+
+    def infer(
+        self,
+        stage: str,
+        scene: PointCloud,
+        grasp: PointCloud | None = None,
+        num_samples: int | None = None,
+        seed: int | None = None,
+    ) -> PoseCandidates:
+        """Sample distinct gripper poses for ``stage``, best first.
+
+        Args:
+            stage: 'pick' or 'place'.
+            scene: scene cloud in the planning frame (metres).
+            grasp: grasp cloud in the gripper frame (place only).
+            num_samples: how many distinct poses to return (None: all found).
+            seed: sampler seed (None: a fresh random one).
+
+        Raises:
+            PolicyError: unknown stage, missing model, empty cloud.
+        """
+        if stage not in STAGES:
+            raise PolicyError(f"unknown task '{stage}'; expected one of {STAGES}")
+        if stage not in self.models:
+            raise PolicyError(f"no {stage} model loaded")
+        if scene.is_empty:
+            raise PolicyError("the scene cloud is empty")
+        if stage == "place" and (grasp is None or grasp.is_empty):
+            raise PolicyError("place needs a non-empty grasp cloud")
+        model = self.models[stage]
+        timings = {}
+        start = time.perf_counter()
+        with torch.no_grad():
+            scene_encoding = model.encode_scene(scene)
+            timings["encode_scene"] = time.perf_counter() - start
+            grasp_encoding = model.encode_grasp(grasp if stage == "place" else None)
+            timings["encode_grasp"] = time.perf_counter() - start - timings["encode_scene"]
+        if scene_encoding.num_points == 0:
+            raise PolicyError("the scene cloud has no points after downsampling")
+
+        def energy(poses: torch.Tensor) -> torch.Tensor:
+            return model.energy(poses, scene_encoding, grasp_encoding)
+
+        low = scene.xyz.min(axis=0) - self.init_margin_m
+        high = scene.xyz.max(axis=0) + self.init_margin_m
+        generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
+        result = sample_poses(energy, self.sampler, tuple(low), tuple(high), generator)
+        timings.update(result.timings)
+        timings["total"] = time.perf_counter() - start
+        keep = slice(None) if num_samples is None else slice(0, num_samples)
+        return PoseCandidates(
+            poses=result.poses[keep].double().numpy(),
+            energies=result.energies[keep].double().numpy(),
+            counts=result.counts[keep].numpy(),
+            frame_id=scene.frame_id,
+            timings=timings,
+        )
