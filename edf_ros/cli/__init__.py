@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("edf_ros.cli.sim", "look at simulated scenes (edf sim show ...)"),
     "train": ("edf_ros.cli.train", "train a task's pick and place models from demonstrations"),
     "infer": ("edf_ros.cli.infer", "ranked pick/place poses for a saved cloud, offline"),
+    "eval": ("edf_ros.cli.eval", "success rates of a trained task in simulation"),
 }
 
 

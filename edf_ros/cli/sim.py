@@ -32,7 +32,7 @@ def _scatter(ax, cloud, title: str, max_points: int = 6000) -> None:
     ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], c=rgb, s=1.5, depthshade=False)
     span = (xyz.max(0) - xyz.min(0)).max() / 2 if len(xyz) else 0.1
     centre = (xyz.max(0) + xyz.min(0)) / 2 if len(xyz) else np.zeros(3)
-    for axis, c in zip("xyz", centre):
+    for axis, c in zip("xyz", centre, strict=True):
         getattr(ax, f"set_{axis}lim")(c - span, c + span)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("x")
@@ -94,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", choices=SCENARIOS, default="upright")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--mode", choices=DEMO_MODES, default="rim", help="expert grasp mode")
-    p.add_argument("--no-expert", action="store_true", help="skip the expert pick (no grasp cloud)")
+    p.add_argument(
+        "--no-expert", action="store_true", help="skip the expert pick (no grasp cloud)"
+    )
     p.add_argument("--out", type=Path, default=Path("scene.png"))
     add_sim_config_args(p)
     args = parser.parse_args(argv)

@@ -70,7 +70,7 @@ def look_at_cameras(
 ) -> list[Camera]:
     """Cameras on a sphere around ``target`` (pitch < 0 looks down)."""
     cameras = []
-    for yaw, pitch in zip(yaws_deg, pitches_deg):
+    for yaw, pitch in zip(yaws_deg, pitches_deg, strict=True):
         yaw_r, pitch_r = np.radians(yaw), np.radians(pitch)
         direction = np.array(
             [np.cos(pitch_r) * np.cos(yaw_r), np.cos(pitch_r) * np.sin(yaw_r), np.sin(pitch_r)]

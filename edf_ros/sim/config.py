@@ -103,7 +103,7 @@ class ExecutionConfig:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if len(self.reach_min) != 3 or len(self.reach_max) != 3:
             raise ValueError("reach_min and reach_max need three values")
-        if any(lo >= hi for lo, hi in zip(self.reach_min, self.reach_max)):
+        if any(lo >= hi for lo, hi in zip(self.reach_min, self.reach_max, strict=True)):
             raise ValueError(f"reach box is empty: {self.reach_min} .. {self.reach_max}")
         if self.pick_success_rise_m > self.lift_height_m:
             raise ValueError("pick_success_rise_m cannot exceed lift_height_m")
@@ -142,8 +142,10 @@ class SimConfig:
     def __post_init__(self) -> None:
         if len(self.workspace_min) != 3 or len(self.workspace_max) != 3:
             raise ValueError("workspace_min and workspace_max need three values")
-        if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max)):
-            raise ValueError(f"workspace box is empty: {self.workspace_min} .. {self.workspace_max}")
+        if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):
+            raise ValueError(
+                f"workspace box is empty: {self.workspace_min} .. {self.workspace_max}"
+            )
         if self.workspace_max[2] >= self.execution.observe_height_m - 0.15:
             raise ValueError("workspace_max z must stay 0.15 m below execution.observe_height_m")
         if not 0 <= self.n_distractors <= 8:

@@ -191,7 +191,9 @@ class Episode:
             T = T_goal @ np.linalg.inv(T_gripper_object)
             if not self._reachable(T):
                 continue
-            angle = np.linalg.norm(Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec())
+            angle = np.linalg.norm(
+                Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec()
+            )
             score = angle - 3.0 * (-T[2, 2])  # the approach axis pointing down is easiest
             if best is None or score < best[0]:
                 best = (score, T)
@@ -205,7 +207,9 @@ class Episode:
 
     def _grasp_feasible(self, T: np.ndarray) -> bool:
         ex = self.config.execution
-        pre = T @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -ex.pregrasp_offset_m], [0, 0, 0, 1]])
+        pre = T @ np.array(
+            [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -ex.pregrasp_offset_m], [0, 0, 0, 1]]
+        )
         if not (self._reachable(T) and self._reachable(pre)):
             return False
         saved = self.gripper.pose()
@@ -215,9 +219,10 @@ class Episode:
                 return False
             self.gripper.teleport(T)
             clear = self._clearances()
-            return all(d > 0.002 for name, d in clear.items() if name != TARGET) and clear.get(
-                TARGET, 1.0
-            ) > -0.001
+            return (
+                all(d > 0.002 for name, d in clear.items() if name != TARGET)
+                and clear.get(TARGET, 1.0) > -0.001
+            )
         finally:
             self.gripper.teleport(saved)
 
@@ -244,18 +249,20 @@ class Episode:
         if hits:
             return StageResult(False, f"pre-grasp pose collides with {', '.join(sorted(hits))}")
         failure = self._move(T, allowed={TARGET})
-        if failure:
+        if failure is not None:
             return failure
         self.gripper.set_opening(0.0)
         self.world.step(self.world.steps_for(0.5))
         lifted = _translate(T, np.array([0, 0, ex.lift_height_m]))
         failure = self._move(lifted, allowed={TARGET}, check_contacts=False)
-        if failure:
+        if failure is not None:
             return failure
         self.world.step(self.world.steps_for(0.3))
         rise = self.world.object_pose(TARGET)[2, 3] - start_z
         if self.gripper.fingers_touch(TARGET) == 0:
-            return StageResult(False, f"object not in the gripper after the lift (rose {rise:.3f} m)")
+            return StageResult(
+                False, f"object not in the gripper after the lift (rose {rise:.3f} m)"
+            )
         if rise < ex.pick_success_rise_m:
             return StageResult(False, f"object rose only {rise:.3f} m")
         self.holding = True
@@ -285,7 +292,7 @@ class Episode:
         above[2, 3] = max(pre[2, 3], self.config.execution.observe_height_m - 0.2)
         for goal in (above, pre, T):
             failure = self._move(goal, allowed={TARGET})
-            if failure:
+            if failure is not None:
                 return failure
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
@@ -294,7 +301,7 @@ class Episode:
         retreat[:3, 3] -= ex.retreat_m * T[:3, 2]
         failure = self._move(retreat, allowed={TARGET, FIXTURE}, check_contacts=False)
         self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
-        if failure:
+        if failure is not None:
             return StageResult(False, f"retreat after release failed: {failure.reason}")
         return self.task.check_place(self.world, ex)
 
@@ -309,18 +316,19 @@ class Episode:
         angle = np.linalg.norm((rotations[0].inv() * rotations[1]).as_rotvec())
         duration = max(distance / g.config.speed_m_s, angle / g.config.angular_speed_rad_s, 0.05)
         n = self.world.steps_for(duration)
-        slerp = Slerp([0.0, 1.0], rotations)
+        fractions = np.arange(1, n + 1) / n
+        quaternions = Slerp([0.0, 1.0], rotations)(fractions).as_quat()
+        positions = (1 - fractions)[:, None] * start[:3, 3] + fractions[:, None] * goal[:3, 3]
         ignore = allowed | {Gripper.NAME}
         force_limit = self.config.execution.collision_force_n
-        for i in range(1, n + 1):
-            s = i / n
-            T = np.eye(4)
-            T[:3, :3] = slerp([s]).as_matrix()[0]
-            T[:3, 3] = (1 - s) * start[:3, 3] + s * goal[:3, 3]
-            g.command(T)
+        client, force = self.world.client, g.config.move_force_n
+        for position, quaternion in zip(positions.tolist(), quaternions.tolist(), strict=True):
+            client.changeConstraint(
+                g.constraint, position, jointChildFrameOrientation=quaternion, maxForce=force
+            )
             self.world.step()
             if check_contacts:
-                for point in self.world.client.getContactPoints(bodyA=g.body):
+                for point in client.getContactPoints(bodyA=g.body):
                     name = self.world.name_of(point[2])
                     if name not in ignore and point[9] > force_limit:
                         return StageResult(False, f"gripper collided with {name}")

@@ -51,7 +51,7 @@ class GripperConfig:
     palm_depth_m: float = 0.02
     grip_force_n: float = 40.0
     move_force_n: float = 500.0
-    speed_m_s: float = 0.3
+    speed_m_s: float = 0.4
     angular_speed_rad_s: float = 2.0
 
     def __post_init__(self) -> None:
@@ -69,7 +69,11 @@ class Gripper:
         self.world, self.config = world, config
         c, g = world.client, config
         half_open = g.max_opening_m / 2
-        palm_half = [g.finger_width_m / 2 + 0.005, half_open + g.finger_thickness_m, g.palm_depth_m / 2]
+        palm_half = [
+            g.finger_width_m / 2 + 0.005,
+            half_open + g.finger_thickness_m,
+            g.palm_depth_m / 2,
+        ]
         palm_z = -g.finger_length_m - g.palm_depth_m / 2
         finger_half = [g.finger_width_m / 2, g.finger_thickness_m / 2, g.finger_length_m / 2]
         grey, dark = [0.6, 0.6, 0.65, 1], [0.25, 0.25, 0.3, 1]
@@ -89,7 +93,10 @@ class Gripper:
             )
             viss.append(
                 c.createVisualShape(
-                    pb.GEOM_BOX, halfExtents=finger_half, visualFramePosition=centre, rgbaColor=dark
+                    pb.GEOM_BOX,
+                    halfExtents=finger_half,
+                    visualFramePosition=centre,
+                    rgbaColor=dark,
                 )
             )
         pos, quat = matrix_to_pose(T_world_gripper)
@@ -116,10 +123,20 @@ class Gripper:
         for joint in (0, 1):
             c.changeDynamics(self.body, joint, jointLowerLimit=0.0, jointUpperLimit=half_open)
             c.resetJointState(self.body, joint, half_open)
-        gear = c.createConstraint(self.body, 0, self.body, 1, pb.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0])
+        gear = c.createConstraint(
+            self.body, 0, self.body, 1, pb.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0]
+        )
         c.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=100)
         self.constraint = c.createConstraint(
-            self.body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos, childFrameOrientation=quat
+            self.body,
+            -1,
+            -1,
+            -1,
+            pb.JOINT_FIXED,
+            [0, 0, 0],
+            [0, 0, 0],
+            pos,
+            childFrameOrientation=quat,
         )
         self._target_opening = g.max_opening_m
         self.command(T_world_gripper)
@@ -145,7 +162,10 @@ class Gripper:
     def command(self, T_world_gripper: np.ndarray) -> None:
         pos, quat = matrix_to_pose(T_world_gripper)
         self.world.client.changeConstraint(
-            self.constraint, pos, jointChildFrameOrientation=quat, maxForce=self.config.move_force_n
+            self.constraint,
+            pos,
+            jointChildFrameOrientation=quat,
+            maxForce=self.config.move_force_n,
         )
 
     def set_opening(self, opening_m: float) -> None:

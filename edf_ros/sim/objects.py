@@ -15,16 +15,14 @@ of revolution (up when the object stands), a mug's handle towards ``+x``.
 Parameter split (the unseen-instance distribution differs in kind, not just in
 seed; ranges are metres):
 
-=========  =========================================  ==============================================
-kind       train                                      unseen
-=========  =========================================  ==============================================
-mug        radius 3.6-4.2 cm, height 8.5-10 cm,       radius 3.0-3.3 or 4.5-4.8 cm, height 6.5-7.5 or
-           taper 0-4 mm, handle radius 2.6-3.0 cm     11-12 cm, flare 8-12 mm, handle 2.2-2.4 or 3.2-3.5
-bowl       rim radius 6.5-7.5 cm, depth 5-6 cm        wide-shallow (8-9 cm, depth 3.5-4.5 cm) or
-                                                      narrow-deep (5.5-6 cm, depth 6-6.5 cm)
-bottle     body radius 3.0-3.4 cm, body 10-12 cm,     squat (3.7-4 cm, body 8-9 cm, neck 1.6-1.8) or
-           neck radius 1.2-1.4 cm                     slim (2.5-2.7 cm, body 14-15 cm, neck 1.0-1.1)
-=========  =========================================  ==============================================
+- mug, train: radius 3.6-4.2 cm, height 8.5-10 cm, taper 0-4 mm, handle radius
+  2.7-3.1 cm. Unseen: radius 3.0-3.3 or 4.5-4.8 cm, height 6.5-7.5 or 11-12 cm,
+  flare 8-12 mm, handle radius 2.4-2.55 or 3.3-3.6 cm.
+- bowl, train: rim radius 6.5-7.5 cm, depth 5-6 cm. Unseen: wide and shallow
+  (8-9 cm, depth 3.5-4.5 cm) or narrow and deep (5.5-6 cm, depth 6-6.5 cm).
+- bottle, train: body radius 3.0-3.4 cm, body 10-12 cm, neck radius 1.2-1.4 cm.
+  Unseen: squat (3.7-4 cm, body 8-9 cm, neck 1.6-1.8 cm) or slim (2.5-2.7 cm,
+  body 14-15 cm, neck 1.0-1.1 cm).
 
 Colours are drawn uniformly in HSV (saturation 0.5-1, value 0.5-1) in both splits.
 """
@@ -119,14 +117,18 @@ def sample_params(kind: str, split: str, rng: np.random.Generator) -> ShapeParam
     train = split == "train"
     if kind == "mug":
         dims = {
-            "radius": _u(rng, 0.036, 0.042) if train else _either(rng, (0.030, 0.033), (0.045, 0.048)),
+            "radius": _u(rng, 0.036, 0.042)
+            if train
+            else _either(rng, (0.030, 0.033), (0.045, 0.048)),
             "taper": _u(rng, 0.0, 0.004) if train else _u(rng, 0.008, 0.012),
-            "height": _u(rng, 0.085, 0.10) if train else _either(rng, (0.065, 0.075), (0.11, 0.12)),
+            "height": _u(rng, 0.085, 0.10)
+            if train
+            else _either(rng, (0.065, 0.075), (0.11, 0.12)),
             "wall": _u(rng, 0.004, 0.005),
             "bottom": 0.006,
-            "handle_radius": _u(rng, 0.026, 0.030)
+            "handle_radius": _u(rng, 0.027, 0.031)
             if train
-            else _either(rng, (0.022, 0.024), (0.032, 0.035)),
+            else _either(rng, (0.024, 0.0255), (0.033, 0.036)),
             "handle_tube": _u(rng, 0.005, 0.006),
             "handle_z_frac": _u(rng, 0.5, 0.58),
         }
@@ -143,11 +145,23 @@ def sample_params(kind: str, split: str, rng: np.random.Generator) -> ShapeParam
         mass = 0.25
     else:
         if train:
-            body_r, body_h, neck_r = _u(rng, 0.030, 0.034), _u(rng, 0.10, 0.12), _u(rng, 0.012, 0.014)
+            body_r, body_h, neck_r = (
+                _u(rng, 0.030, 0.034),
+                _u(rng, 0.10, 0.12),
+                _u(rng, 0.012, 0.014),
+            )
         elif rng.integers(2):
-            body_r, body_h, neck_r = _u(rng, 0.037, 0.040), _u(rng, 0.08, 0.09), _u(rng, 0.016, 0.018)
+            body_r, body_h, neck_r = (
+                _u(rng, 0.037, 0.040),
+                _u(rng, 0.08, 0.09),
+                _u(rng, 0.016, 0.018),
+            )
         else:
-            body_r, body_h, neck_r = _u(rng, 0.025, 0.027), _u(rng, 0.14, 0.15), _u(rng, 0.010, 0.011)
+            body_r, body_h, neck_r = (
+                _u(rng, 0.025, 0.027),
+                _u(rng, 0.14, 0.15),
+                _u(rng, 0.010, 0.011),
+            )
         dims = {
             "radius": body_r,
             "body_height": body_h,
@@ -168,7 +182,13 @@ def _quads(params: ShapeParams) -> list[np.ndarray]:
     """Convex quads ``(4, 2)`` in ``(r, z)`` whose revolutions tile the solid."""
     d = params.dims
     if params.kind == "mug":
-        rb, rt, h, w, tb = d["radius"], d["radius"] + d["taper"], d["height"], d["wall"], d["bottom"]
+        rb, rt, h, w, tb = (
+            d["radius"],
+            d["radius"] + d["taper"],
+            d["height"],
+            d["wall"],
+            d["bottom"],
+        )
         return [
             np.array([[0, 0], [rb - w + 1e-3, 0], [rb - w + 1e-3, tb], [0, tb]]),
             np.array([[rb - w, 0], [rb, 0], [rt, h], [rt - w, h]]),
@@ -176,7 +196,9 @@ def _quads(params: ShapeParams) -> list[np.ndarray]:
     if params.kind == "bowl":
         r, depth, w, rf = d["radius"], d["depth"], d["wall"], d["foot_radius"]
         s = np.linspace(0, 1, 6)
-        outer = np.stack([rf + (r - rf) * np.sin(s * np.pi / 2), depth * (1 - np.cos(s * np.pi / 2))], 1)
+        outer = np.stack(
+            [rf + (r - rf) * np.sin(s * np.pi / 2), depth * (1 - np.cos(s * np.pi / 2))], 1
+        )
         tangent = np.gradient(outer, axis=0)
         normal = np.stack([-tangent[:, 1], tangent[:, 0]], 1)  # points inwards/up
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
@@ -188,7 +210,15 @@ def _quads(params: ShapeParams) -> list[np.ndarray]:
         return quads
     if params.kind == "bottle":
         r, hb, sh, rn, hn, hc = (
-            d[k] for k in ("radius", "body_height", "shoulder", "neck_radius", "neck_height", "cap_height")
+            d[k]
+            for k in (
+                "radius",
+                "body_height",
+                "shoulder",
+                "neck_radius",
+                "neck_height",
+                "cap_height",
+            )
         )
         rc = rn + 0.002
         pts = [(r, 0), (r, hb), (0.5 * (r + rn) + 0.004, hb + 0.6 * sh), (rn, hb + sh)]
@@ -208,7 +238,11 @@ def _quads(params: ShapeParams) -> list[np.ndarray]:
     if params.kind == "cylinder":
         return [np.array([[0, 0], [d["radius"], 0], [d["radius"], d["height"]], [0, d["height"]]])]
     if params.kind == "cone":
-        return [np.array([[0, 0], [d["radius"], 0], [0.3 * d["radius"], d["height"]], [0, d["height"]]])]
+        return [
+            np.array(
+                [[0, 0], [d["radius"], 0], [0.3 * d["radius"], d["height"]], [0, d["height"]]]
+            )
+        ]
     raise ValueError(f"no profile for kind {params.kind!r}")
 
 
@@ -238,13 +272,15 @@ def _revolve_pieces(quad: np.ndarray) -> list[np.ndarray]:
         angles = np.linspace(0, 2 * np.pi, 33)[:-1]
         return [_ring(quad, angles)]
     edges = np.linspace(0, 2 * np.pi, _WEDGES + 1)
-    return [_ring(quad, np.linspace(a, b, 3)) for a, b in zip(edges[:-1], edges[1:])]
+    return [_ring(quad, np.linspace(a, b, 3)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def _ring(quad: np.ndarray, angles: np.ndarray) -> np.ndarray:
     c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
     r, z = quad[:, 0][None, :], quad[:, 1][None, :]
-    return np.stack([(r * c).ravel(), (r * s).ravel(), np.broadcast_to(z, (len(angles), 4)).ravel()], 1)
+    return np.stack(
+        [(r * c).ravel(), (r * s).ravel(), np.broadcast_to(z, (len(angles), 4)).ravel()], 1
+    )
 
 
 def _handle(params: ShapeParams) -> tuple[trimesh.Trimesh, list[np.ndarray]]:
@@ -257,7 +293,7 @@ def _handle(params: ShapeParams) -> tuple[trimesh.Trimesh, list[np.ndarray]]:
     phis = np.linspace(-half, half, _HANDLE_SEGMENTS + 1)
     tube = np.linspace(0, 2 * np.pi, 13)[:-1]
     pieces = []
-    for p0, p1 in zip(phis[:-1], phis[1:]):
+    for p0, p1 in zip(phis[:-1], phis[1:], strict=True):
         pts = []
         for phi in np.linspace(p0, p1, 3):
             centre = np.array([xc + a * np.cos(phi), 0.0, zc + a * np.sin(phi)])

@@ -30,7 +30,7 @@ from edf_ros.sim.gripper import Gripper
 from edf_ros.sim.meshes import mesh_asset, parse_mesh_spec
 from edf_ros.sim.objects import ShapeParams, build_asset, random_rgba, sample_params
 from edf_ros.sim.tasks import Task, make_task
-from edf_ros.sim.tasks.base import FIXTURE, TARGET
+from edf_ros.sim.tasks.base import TARGET
 from edf_ros.sim.world import SimWorld, matrix_to_pose
 
 __all__ = ["PYBULLET_DISTRACTORS", "Scene", "build_scene"]
@@ -99,7 +99,10 @@ def build_scene(task_name: str, scenario: str, seed: int, config: SimConfig) -> 
     world = SimWorld()
     world.add_box("table", [0.5, 0.5, 0.025], _yaw_matrix(0, [0, 0, -0.025]), [0.82, 0.78, 0.7, 1])
 
-    jitter, yaw_jitter = config.fixture_position_jitter_m, np.radians(config.fixture_yaw_jitter_deg)
+    jitter, yaw_jitter = (
+        config.fixture_position_jitter_m,
+        np.radians(config.fixture_yaw_jitter_deg),
+    )
     fixture_xy = FIXTURE_CENTRE + rng_fixture.uniform(-jitter, jitter, 2)
     T_fixture = _yaw_matrix(rng_fixture.uniform(-yaw_jitter, yaw_jitter), [*fixture_xy, 0])
     fixture = task.build_fixture(world, T_fixture, rng_fixture, cache)
@@ -117,7 +120,9 @@ def build_scene(task_name: str, scenario: str, seed: int, config: SimConfig) -> 
     xy = TARGET_CENTRE + rng_place.uniform(-0.05, 0.05, 2)
     if support:
         world.add_box(
-            "support", [0.075, 0.075, support_h / 2], _yaw_matrix(0, [*xy, support_h / 2]),
+            "support",
+            [0.1, 0.1, support_h / 2],
+            _yaw_matrix(0, [*xy, support_h / 2]),
             [0.45, 0.5, 0.55, 1],
         )
     T_target[:3, 3] = [*xy, 0.3]
@@ -133,8 +138,10 @@ def build_scene(task_name: str, scenario: str, seed: int, config: SimConfig) -> 
     if scenario in ("distractor", "full"):
         names = _add_distractors(world, config, rng_distractor, xy, fixture_xy, cache)
     gripper = Gripper(world, config.gripper, _park_pose(config))
-    world.step(world.steps_for(1.0))
-    return Scene(world, gripper, task, task_name, scenario, seed, params, fixture, names, support_h)
+    world.step(world.steps_for(1.5))
+    return Scene(
+        world, gripper, task, task_name, scenario, seed, params, fixture, names, support_h
+    )
 
 
 def _park_pose(config: SimConfig) -> np.ndarray:

@@ -23,7 +23,9 @@ __all__ = ["SimWorld", "matrix_to_pose", "pose_to_matrix"]
 def pose_to_matrix(position, quaternion_xyzw) -> np.ndarray:
     """(4, 4) transform from a position and an (x, y, z, w) quaternion."""
     transform = np.eye(4)
-    transform[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=np.float64)).as_matrix()
+    transform[:3, :3] = Rotation.from_quat(
+        np.asarray(quaternion_xyzw, dtype=np.float64)
+    ).as_matrix()
     transform[:3, 3] = position
     return transform
 
@@ -107,7 +109,9 @@ class SimWorld:
     ) -> int:
         c = self.client
         col = c.createCollisionShape(pb.GEOM_BOX, halfExtents=list(half_extents))
-        vis = c.createVisualShape(pb.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba))
+        vis = c.createVisualShape(
+            pb.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba)
+        )
         pos, quat = matrix_to_pose(T_world_body)
         body = c.createMultiBody(mass_kg, col, vis, pos, quat)
         return self.register(name, body, dynamic=mass_kg > 0)

@@ -32,7 +32,9 @@ class BottleTask(PlateTask):
                 side = np.cross(closing, axis)
                 approach = -np.cos(tilt) * axis + np.sin(tilt) * side
                 origin = np.array([0, 0, top]) + 0.02 * approach
-                out.append(GraspCandidate(gripper_frame(origin, approach, closing), "cap", roll + tilt))
+                out.append(
+                    GraspCandidate(gripper_frame(origin, approach, closing), "cap", roll + tilt)
+                )
         if mode == "rim_or_handle":
             z = d["body_height"] + d["shoulder"] + 0.5 * (d["neck_height"] - d["cap_height"])
             for yaw in np.radians(np.arange(0, 360, 45)):

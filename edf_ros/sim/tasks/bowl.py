@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from edf_ros.sim.objects import ShapeParams
 from edf_ros.sim.tasks.base import GraspCandidate, rim_grasps
 from edf_ros.sim.tasks.plate import PlateTask

@@ -12,8 +12,15 @@ import pybullet as pb
 
 from edf_ros.sim.config import ExecutionConfig
 from edf_ros.sim.objects import ShapeParams
-from edf_ros.sim.tasks.base import FIXTURE, TARGET, GraspCandidate, StageResult, Task
-from edf_ros.sim.tasks.base import gripper_frame, rim_grasps
+from edf_ros.sim.tasks.base import (
+    FIXTURE,
+    TARGET,
+    GraspCandidate,
+    StageResult,
+    Task,
+    gripper_frame,
+    rim_grasps,
+)
 from edf_ros.sim.world import SimWorld, matrix_to_pose
 
 __all__ = ["MugTask"]
@@ -101,7 +108,11 @@ class MugTask(Task):
         d = params.dims
         rim = rim_grasps(d["radius"] + d["taper"] - d["wall"] / 2, d["height"], 0.015, np.pi)
         # the rim next to the handle is blocked by it
-        rim = [g for g in rim if abs(np.arctan2(g.T_object_gripper[1, 3], g.T_object_gripper[0, 3])) > 0.6]
+        rim = [
+            g
+            for g in rim
+            if abs(np.arctan2(g.T_object_gripper[1, 3], g.T_object_gripper[0, 3])) > 0.6
+        ]
         if mode != "rim_or_handle":
             return rim
         a, b = d["handle_radius"], d["handle_tube"]
@@ -134,7 +145,7 @@ class MugTask(Task):
     def preplace_offset(self, world: SimWorld, distance_m: float) -> np.ndarray:
         """Out beyond the peg tip, so the handle slides onto the peg along it."""
         _, direction = self._peg()
-        return distance_m * direction + np.array([0, 0, 0.01])
+        return distance_m * direction
 
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
         world.step(world.steps_for(execution.hang_check_s))

@@ -1,0 +1,104 @@
+"""Episodes: determinism, observations, failures that come back as results."""
+
+import numpy as np
+import pytest
+
+from edf_ros.sim import Episode
+from edf_ros.sim.tasks.base import gripper_frame
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+def _state(episode):
+    return np.stack([episode.world.body_pose(n) for n in sorted(episode.world.bodies)])
+
+
+def test_same_seed_same_scene_bit_for_bit(ci_config):
+    runs = []
+    for _ in range(2):
+        with Episode("mug", "full", 3, ci_config) as episode:
+            cloud = episode.observe_scene()
+            T = episode.expert_pick_pose("rim")
+            result = episode.execute_pick(T)
+            runs.append((_state(episode), cloud.xyz, cloud.rgb, T, result))
+    (s0, x0, c0, t0, r0), (s1, x1, c1, t1, r1) = runs
+    assert np.array_equal(s0, s1) and np.array_equal(x0, x1) and np.array_equal(c0, c1)
+    assert np.array_equal(t0, t1) and r0 == r1
+    with Episode("mug", "full", 4, ci_config) as other:
+        assert not np.array_equal(other.world.object_pose("target"), runs[0][0][0])
+        assert other.scene.target != Episode("mug", "full", 3, ci_config).scene.target
+
+
+def test_scene_cloud_is_world_frame_cropped_with_the_table(ci_config):
+    with Episode("bowl", "upright", 0, ci_config) as episode:
+        cloud = episode.observe_scene()
+    assert cloud.frame_id == "world" and len(cloud) > 1000
+    lo, hi = np.array(ci_config.workspace_min), np.array(ci_config.workspace_max)
+    assert (cloud.xyz >= lo - 1e-6).all() and (cloud.xyz <= hi + 1e-6).all()
+    table = np.abs(cloud.xyz[:, 2]) < 0.003
+    assert table.mean() > 0.5, "the table surface should be kept"
+    # deprojection: table points lie on z = 0 within a couple of millimetres
+    assert np.median(np.abs(cloud.xyz[table, 2])) < 0.002
+
+
+def test_grasp_cloud_is_in_the_gripper_frame(ci_config):
+    with Episode("bottle", "upright", 0, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("fixed"))
+        cloud = episode.observe_grasp()
+        T_gripper_object = np.linalg.inv(episode.gripper.pose()) @ episode.world.object_pose(
+            "target"
+        )
+    assert cloud.frame_id == "gripper" and len(cloud) > 200
+    assert np.abs(cloud.xyz).max() <= ci_config.cameras.grasp_crop_m + 1e-6
+    # the bottle hangs along the approach axis (+z) from the fingertips
+    assert T_gripper_object[2, 3] > 0.1
+    assert (cloud.xyz[:, 2] > 0.05).sum() > 50
+
+
+def _pose(xyz, R=None):
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0]) if R is None else R
+    T[:3, 3] = xyz
+    return T
+
+
+@pytest.mark.parametrize(
+    ("pose", "reason"),
+    [
+        (_pose([2.0, 0.0, 0.1]), "unreachable"),
+        (_pose([0.0, 0.0, np.nan]), "invalid"),
+        (_pose([0.0, 0.0, 0.1], R=np.diag([1.0, 1.0, -1.0])), "invalid"),
+        (np.eye(3), "invalid"),
+        ("not a pose", "invalid"),
+        (_pose([0.2, 0.2, 0.085], R=np.eye(3)), "pre-grasp pose collides with table"),
+    ],
+)
+def test_bad_pick_poses_fail_with_a_reason(ci_config, pose, reason):
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        result = episode.execute_pick(pose)
+        assert not result and reason in result.reason
+        assert not episode.execute_place(_pose([0, 0, 0.3]))
+        assert "no object held" in episode.place_result.reason
+
+
+def test_approach_into_the_hanger_post_is_a_collision(ci_config):
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        T_fixture = episode.world.object_pose("fixture")
+        post = T_fixture[:3, :3] @ np.array([-0.04, 0, 0.1]) + T_fixture[:3, 3]
+        # fingers above and below the vertical post, approaching it sideways
+        T = gripper_frame(post, np.array([0, 1.0, 0]), np.array([0, 0, 1.0]))
+        result = episode.execute_pick(T)
+    assert not result and "collided with fixture" in result.reason
+
+
+def test_missed_grasp_and_bad_place_fail_cleanly(ci_config):
+    with Episode("bowl", "upright", 1, ci_config) as episode:
+        result = episode.execute_pick(_pose([0.2, 0.2, 0.05]))  # empty table
+        assert not result and "not in the gripper" in result.reason
+    with Episode("bowl", "upright", 1, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("rim"))
+        assert "unreachable" in episode.execute_place(_pose([0, 3.0, 0.3])).reason
+    with Episode("bowl", "upright", 1, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("rim"))
+        result = episode.execute_place(_pose([0.2, -0.2, 0.02]))  # down into the table
+        assert not result and result.reason
