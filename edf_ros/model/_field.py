@@ -34,6 +34,7 @@ import torch
 from e3nn import o3
 from torch import Tensor, nn
 
+from edf_ros.model._harmonics import PolynomialHarmonics
 from edf_ros.model._neighbors import CellGrid
 
 __all__ = ["DescriptorField", "PointFeatures"]
@@ -47,17 +48,21 @@ class PointFeatures:
 
     Attributes:
         points_cm: (N, 3) positions.
-        descriptors: (N, D) per-point descriptors f_j of the field's irreps.
-        log_weights: (N,) per-point log-weights s_j (bounded to +-5).
-        directional: (N, C) directional scalar channels g_j.
+        table: (N, 1 + D + C) per point: the weight exp(s_j) (s_j bounded to +-5), the
+            descriptor f_j, the C directional scalars g_j; one row is one gather per pair.
         grid: neighbour lookup structure over ``points_cm``.
     """
 
     points_cm: Tensor
-    descriptors: Tensor
-    log_weights: Tensor
-    directional: Tensor
+    table: Tensor
     grid: CellGrid
+    num_directional: int = 0
+    """C, the number of directional channels at the end of ``table``."""
+
+    @property
+    def descriptors(self) -> Tensor:
+        """(N, D) per-point descriptors (the table's columns 1..D)."""
+        return self.table[:, 1 : self.table.shape[1] - self.num_directional]
 
 
 class DescriptorField(nn.Module):
@@ -93,7 +98,7 @@ class DescriptorField(nn.Module):
         num_scalars = sum(mul for mul, ir in self.irreps_out if ir.l == 0)
         self.vacuum = nn.Parameter(torch.zeros(num_scalars))
         self.log_kappa = nn.Parameter(torch.tensor(-2.0))
-        self.irreps_sh = o3.Irreps([(1, (deg, (-1) ** deg)) for deg in range(1, lmax + 1)])
+        self._harmonics = PolynomialHarmonics(1, lmax) if lmax > 0 else None
         self.mix = nn.ParameterList(
             [
                 nn.Parameter(torch.randn(mul, self.directional_channels))
@@ -105,13 +110,13 @@ class DescriptorField(nn.Module):
     def split(self, points_cm: Tensor, features: Tensor) -> PointFeatures:
         """Package encoder output (N, irreps_in.dim) for field evaluations."""
         dim = self.irreps_out.dim
-        log_weights = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim] / _MAX_LOG_WEIGHT)
+        log_weight = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim : dim + 1] / _MAX_LOG_WEIGHT)
+        table = torch.cat((torch.exp(log_weight), features[:, :dim], features[:, dim + 1 :]), 1)
         return PointFeatures(
             points_cm=points_cm,
-            descriptors=features[:, :dim],
-            log_weights=log_weights,
-            directional=features[:, dim + 1 :],
+            table=table,
             grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
+            num_directional=self.directional_channels,
         )
 
     def vacuum_vector(self, dtype: torch.dtype) -> Tensor:
@@ -135,21 +140,21 @@ class DescriptorField(nn.Module):
         Returns:
             (M, irreps_out.dim) descriptors.
         """
-        points = encoded.points_cm
-        query_idx, point_idx = encoded.grid.pairs(positions_cm, points)
-        offset = (positions_cm[query_idx] - points[point_idx]) / self.radius_cm
+        query_idx, point_idx = encoded.grid.pairs(positions_cm)
+        offset = (positions_cm[query_idx] - encoded.points_cm[point_idx]) / self.radius_cm
+        rows = encoded.table[point_idx]  # (P, 1 + D + C)
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
-        weight = envelope * torch.exp(encoded.log_weights[point_idx])
-        num_pos = positions_cm.shape[0]
+        weight = envelope * rows[:, 0]
+        num_pos, dim = positions_cm.shape[0], self.irreps_out.dim
         kappa = torch.exp(self.log_kappa).to(positions_cm.dtype)
         total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + kappa
-        numerator = positions_cm.new_zeros(num_pos, self.irreps_out.dim).index_add_(
-            0, query_idx, weight[:, None] * encoded.descriptors[point_idx]
+        numerator = positions_cm.new_zeros(num_pos, dim).index_add_(
+            0, query_idx, weight[:, None] * rows[:, 1 : 1 + dim]
         )
         numerator = numerator + kappa * self.vacuum_vector(positions_cm.dtype)
         if self.directional_channels:
-            pair_scalars = weight[:, None] * encoded.directional[point_idx]
+            pair_scalars = weight[:, None] * rows[:, 1 + dim :]
             numerator = numerator + self._directional(offset, pair_scalars, query_idx, num_pos)
         return numerator / total[:, None]
 
@@ -157,7 +162,7 @@ class DescriptorField(nn.Module):
         self, offset: Tensor, pair_scalars: Tensor, query_idx: Tensor, num: int
     ) -> Tensor:
         """sum_j a_j g_j Y_l(offset_j), mixed to each type-l block: (M, D) (zeros at l = 0)."""
-        sh = o3.spherical_harmonics(self.irreps_sh, offset, False, normalization="component")
+        sh = self._harmonics(offset)  # (P, sum of 2l+1 over l >= 1), e3nn's convention
         channels = self.directional_channels
         per_pair = pair_scalars[:, :, None] * sh[:, None, :]
         summed = offset.new_zeros(num, channels, sh.shape[1]).index_add_(0, query_idx, per_pair)

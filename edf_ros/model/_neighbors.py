@@ -39,6 +39,7 @@ class CellGrid:
         if not 0 < cell_fraction <= 1:
             raise ValueError(f"cell_fraction must be in (0, 1], got {cell_fraction}")
         points = points.detach()
+        self._padded = torch.cat((points, torch.full_like(points[:1], float("inf"))))
         self.radius = float(radius)
         self.num_points = points.shape[0]
         self.cell = self.radius * cell_fraction
@@ -95,20 +96,18 @@ class CellGrid:
         found = inside & (self.keys[pos] == keys) if len(self.keys) else inside & False
         return self.table[torch.where(found, pos + 1, 0)]
 
-    def pairs(self, queries: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+    def pairs(self, queries: Tensor) -> tuple[Tensor, Tensor]:
         """All (query, point) index pairs with distance strictly below the radius.
 
         Args:
             queries: (M, 3) positions.
-            points: (N, 3) the positions the grid was built from.
 
         Returns:
             ``(query_index, point_index)``, two (E,) int64 tensors sorted by query.
         """
         cand = self.candidates(queries)
-        query_idx, slot = (cand < self.num_points).nonzero(as_tuple=True)
-        point_idx = cand[query_idx, slot]
         with torch.no_grad():
-            d2 = (queries.detach()[query_idx] - points.detach()[point_idx]).square().sum(-1)
-            keep = d2 < self.radius**2
-        return query_idx[keep], point_idx[keep]
+            # padding indexes a point at infinity, so the distance test rejects it
+            offsets = queries.detach()[:, None, :] - self._padded[cand]
+            query_idx, slot = (offsets.square().sum(-1) < self.radius**2).nonzero(as_tuple=True)
+        return query_idx, cand[query_idx, slot]

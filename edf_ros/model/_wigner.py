@@ -2,20 +2,37 @@
 
 ``e3nn.o3.Irreps.D_from_matrix`` goes through Euler angles: its gradient is
 singular at the identity (gimbal lock), exactly where Langevin chains end up,
-and in float64 it is only accurate to about 1e-7. Here ``D^1 = R`` (e3nn 0.6
-orders l = 1 components as x, y, z) and ``D^l`` is built from ``D^(l-1)`` and
-``D^1`` with the Clebsch-Gordan coefficients ``C`` of ``(l-1) x 1 -> l``:
-``D^l = (2l + 1) C^T (D^(l-1) kron D^1) C``. Every entry is a polynomial of
-degree l in R, so it is exact to rounding and smooth everywhere.
+and in float64 it is only accurate to about 1e-7. Here the defining property
+of the (real, e3nn-convention) spherical harmonics is used instead:
+``Y_l(R v) = D^l(R) Y_l(v)``. For a fixed set V of n >= 2l+1 directions with
+a full-rank ``Y_l(V)`` (2l+1, n), ``D^l(R) = Y_l(R V) Y_l(V)^+``. Since
+e3nn's unnormalized harmonics are homogeneous polynomials, every entry of
+``D^l`` is a polynomial of degree l in R: exact to rounding, smooth
+everywhere, and cheap (one harmonics call on B x n points, then small
+matmuls), forward and backward. ``D^1 = R`` (e3nn 0.6 orders l = 1
+components as x, y, z).
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from e3nn import o3
 from torch import Tensor, nn
 
+from edf_ros.model._harmonics import PolynomialHarmonics
+
 __all__ = ["WignerD", "rotate_irreps"]
+
+
+def _directions(n: int) -> Tensor:
+    """``n`` well-spread unit vectors (golden-angle spiral), float64."""
+    k = torch.arange(n, dtype=torch.float64) + 0.5
+    z = 1 - 2 * k / n
+    phi = math.pi * (3 - math.sqrt(5)) * k
+    rho = torch.sqrt(1 - z * z)
+    return torch.stack((rho * torch.cos(phi), rho * torch.sin(phi), z), dim=1)
 
 
 class WignerD(nn.Module):
@@ -30,12 +47,15 @@ class WignerD(nn.Module):
         if lmax < 0:
             raise ValueError(f"lmax must be >= 0, got {lmax}")
         self.lmax = lmax
+        self._harmonics = PolynomialHarmonics(2, lmax) if lmax >= 2 else None
         # Plain float64 attributes, not buffers: Module.to(float64) on a float32 buffer
         # would keep float32 rounding; these are cast per call instead (tiny).
-        self._cg = {
-            l: o3.wigner_3j(l - 1, 1, l, dtype=torch.float64) * (2 * l + 1) ** 0.5
-            for l in range(2, lmax + 1)  # noqa: E741
-        }
+        self._dirs = _directions(2 * lmax + 3)
+        self._right_inverse = {}
+        if lmax >= 2:
+            sh = self._harmonics(self._dirs)
+            for d, sl in zip(range(2, lmax + 1), self._harmonics.irreps.slices(), strict=True):
+                self._right_inverse[d] = torch.linalg.pinv(sh[:, sl].T)  # (n, 2l+1)
 
     def forward(self, rotation: Tensor) -> list[Tensor]:
         """Matrices for each degree.
@@ -50,11 +70,15 @@ class WignerD(nn.Module):
         out = [torch.ones(batch + (1, 1), dtype=rotation.dtype, device=rotation.device)]
         if self.lmax >= 1:
             out.append(rotation)
-        for l in range(2, self.lmax + 1):  # noqa: E741
-            cg = self._cg[l].to(dtype=rotation.dtype, device=rotation.device)
-            # (2l+1) * C_ijk D_ia R_jb C_abn, split into two cheap contractions
-            left = torch.einsum("ijk,...ia,...jb->...kab", cg, out[l - 1], rotation)
-            out.append(torch.einsum("...kab,abn->...kn", left, cg))
+        if self.lmax >= 2:
+            dirs = self._dirs.to(dtype=rotation.dtype, device=rotation.device)
+            rotated = dirs @ rotation.transpose(-1, -2)  # (..., n, 3): rows R v_i
+            sh = self._harmonics(rotated)
+            for d, sl in zip(
+                range(2, self.lmax + 1), self._harmonics.irreps.slices(), strict=True
+            ):
+                inverse = self._right_inverse[d].to(dtype=rotation.dtype, device=rotation.device)
+                out.append(sh[..., sl].transpose(-1, -2) @ inverse)
         return out
 
 

@@ -31,6 +31,7 @@ from edf_ros.model import (
     rotate_irreps,
     save_checkpoint,
 )
+from edf_ros.model._harmonics import PolynomialHarmonics
 from edf_ros.model._neighbors import CellGrid
 
 REPO = Path(__file__).resolve().parents[2]
@@ -137,12 +138,19 @@ def test_wigner_is_e3nn_representation():
         assert torch.allclose(ours[l][2] @ ours[l][2].T, eye, atol=1e-12)
 
 
+def test_polynomial_harmonics_equal_e3nn():
+    harmonics = PolynomialHarmonics(1, 3)
+    x = torch.randn(100, 3, dtype=F64) * 2
+    expected = o3.spherical_harmonics(harmonics.irreps, x, False, normalization="component")
+    assert torch.allclose(harmonics(x), expected, atol=1e-12)
+
+
 def test_cell_grid_pairs_are_exactly_the_radius_neighbours():
     g = torch.Generator().manual_seed(0)
     points = torch.rand(300, 3, generator=g, dtype=F64) * 10
     queries = torch.rand(500, 3, generator=g, dtype=F64) * 14 - 2
     grid = CellGrid(points, 1.3)
-    query_idx, point_idx = grid.pairs(queries, points)
+    query_idx, point_idx = grid.pairs(queries)
     expected = (torch.cdist(queries, points) < 1.3).nonzero()
     found = torch.stack((query_idx, point_idx), 1)
     assert found.tolist() == expected.tolist()
@@ -312,8 +320,14 @@ def test_checkpoint_round_trip(tmp_path, place_model):
     loaded = load_checkpoint(path, expected_config=place_model.config)
     assert len(digest) == 64 and loaded.dtype == F64
     scene, grasp, poses, _ = clouds()
-    assert torch.equal(
-        energy(loaded, scene, grasp, poses), energy(place_model, scene, grasp, poses)
+    assert_rel_close(
+        energy(loaded, scene, grasp, poses), energy(place_model, scene, grasp, poses), 1e-12
+    )
+    assert all(
+        torch.equal(a, b)
+        for a, b in zip(
+            loaded.state_dict().values(), place_model.state_dict().values(), strict=True
+        )
     )
     payload = torch.load(path, weights_only=True)
     assert payload["format_version"] == 1 and payload["content_hash"] == digest

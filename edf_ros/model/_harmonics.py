@@ -1,0 +1,83 @@
+"""e3nn's unnormalized real spherical harmonics as one monomial expansion and a matmul.
+
+``e3nn.o3.spherical_harmonics(..., normalize=False)`` returns homogeneous
+polynomials of degree l. Its generated code concatenates many thin slices,
+which dominates its cost for the tens of thousands of small inputs per
+energy call here (about 1 ms for 9,000 vectors on one core). The same
+polynomials are written once as ``monomials(x) @ C``; C is fitted to e3nn in
+float64 at construction (exact: the fit residual is checked), so the
+convention is e3nn's by construction.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import torch
+from e3nn import o3
+from torch import Tensor
+
+__all__ = ["PolynomialHarmonics"]
+
+
+class PolynomialHarmonics:
+    """Unnormalized, component-normalized harmonics of degrees ``lmin..lmax``.
+
+    Args:
+        lmin: lowest degree (>= 0).
+        lmax: highest degree.
+    """
+
+    def __init__(self, lmin: int, lmax: int) -> None:
+        if not 0 <= lmin <= lmax:
+            raise ValueError(f"need 0 <= lmin <= lmax, got {lmin}, {lmax}")
+        self.irreps = o3.Irreps([(1, (d, (-1) ** d)) for d in range(lmin, lmax + 1)])
+        self._terms = [
+            combo
+            for d in range(lmin, lmax + 1)
+            for combo in itertools.combinations_with_replacement(range(3), d)
+        ]
+        # degree by degree: each degree-d monomial is a degree-(d-1) one times a coordinate
+        self._by_degree: list[tuple[Tensor, Tensor]] = []
+        previous = [()]
+        for d in range(1, lmax + 1):
+            combos = list(itertools.combinations_with_replacement(range(3), d))
+            parent = torch.tensor([previous.index(c[:-1]) for c in combos])
+            axis = torch.tensor([c[-1] for c in combos])
+            self._by_degree.append((parent, axis))
+            previous = combos
+        self.lmin = lmin
+        generator = torch.Generator().manual_seed(0)
+        sample = torch.randn(256, 3, generator=generator, dtype=torch.float64)
+        target = o3.spherical_harmonics(self.irreps, sample, False, normalization="component")
+        basis = self._monomials_slow(sample)
+        self._coefficients = torch.linalg.lstsq(basis, target).solution  # (T, dim)
+        residual = (basis @ self._coefficients - target).abs().max()
+        if residual > 1e-10:
+            raise RuntimeError(f"harmonic fit is not exact (residual {residual:.2e})")
+
+    def _monomials_slow(self, x: Tensor) -> Tensor:
+        cols = []
+        for combo in self._terms:
+            value = torch.ones_like(x[..., 0])
+            for axis in combo:
+                value = value * x[..., axis]
+            cols.append(value)
+        return torch.stack(cols, dim=-1)
+
+    def monomials(self, x: Tensor) -> Tensor:
+        """(..., T) all monomials of degrees lmin..lmax, built degree by degree."""
+        degree = torch.ones_like(x[..., :1])
+        kept = [degree] if self.lmin == 0 else []
+        for d, (parent, axis) in enumerate(self._by_degree, start=1):
+            degree = degree.index_select(-1, parent.to(x.device)) * x.index_select(
+                -1, axis.to(x.device)
+            )
+            if d >= self.lmin:
+                kept.append(degree)
+        return torch.cat(kept, dim=-1)
+
+    def __call__(self, x: Tensor) -> Tensor:
+        """Harmonics (..., irreps.dim) of vectors x (..., 3); equal to e3nn's."""
+        coefficients = self._coefficients.to(dtype=x.dtype, device=x.device)
+        return self.monomials(x) @ coefficients
