@@ -49,6 +49,7 @@ class CellGrid:
             self.dims = torch.ones(3, dtype=torch.long, device=device)
             self.keys = torch.zeros(0, dtype=torch.long, device=device)
             self.table = torch.zeros(1, 0, dtype=torch.long, device=device)
+            self.table_xyz = torch.zeros(1, 0, 3, dtype=points.dtype, device=device)
             return
         reach = math.ceil(self.radius / self.cell)
         self.origin = points.min(0).values - (reach + 1) * self.cell
@@ -77,6 +78,9 @@ class CellGrid:
             (len(counts) + 1, int(counts.max())), self.num_points, dtype=torch.long, device=device
         )
         self.table[row + 1, col] = point_idx
+        # candidate positions stored row by row: a lookup copies contiguous blocks instead
+        # of gathering points one by one (the largest single cost of an energy call)
+        self.table_xyz = self._padded[self.table]
 
     @property
     def max_candidates(self) -> int:
@@ -86,15 +90,19 @@ class CellGrid:
     def _key(self, cells: Tensor) -> Tensor:
         return (cells[..., 0] * self.dims[1] + cells[..., 1]) * self.dims[2] + cells[..., 2]
 
-    def candidates(self, queries: Tensor) -> Tensor:
-        """Padded candidate point indices (M, max_candidates); padding is ``num_points``."""
+    def _rows(self, queries: Tensor) -> Tensor:
+        """(M,) table row of each query's cell (0, the empty row, outside all cells)."""
         queries = queries.detach()
         cells = torch.floor((queries - self.origin) / self.cell).long()
         inside = ((cells >= 0) & (cells < self.dims)).all(-1)
         keys = self._key(cells.clamp_min(0))
         pos = torch.searchsorted(self.keys, keys).clamp_max(max(len(self.keys) - 1, 0))
         found = inside & (self.keys[pos] == keys) if len(self.keys) else inside & False
-        return self.table[torch.where(found, pos + 1, 0)]
+        return torch.where(found, pos + 1, 0)
+
+    def candidates(self, queries: Tensor) -> Tensor:
+        """Padded candidate point indices (M, max_candidates); padding is ``num_points``."""
+        return self.table[self._rows(queries)]
 
     def pairs(self, queries: Tensor) -> tuple[Tensor, Tensor]:
         """All (query, point) index pairs with distance strictly below the radius.
@@ -105,9 +113,9 @@ class CellGrid:
         Returns:
             ``(query_index, point_index)``, two (E,) int64 tensors sorted by query.
         """
-        cand = self.candidates(queries)
         with torch.no_grad():
-            # padding indexes a point at infinity, so the distance test rejects it
-            offsets = queries.detach()[:, None, :] - self._padded[cand]
+            rows = self._rows(queries)
+            # padding sits at infinity, so the distance test rejects it
+            offsets = queries.detach()[:, None, :] - self.table_xyz[rows]
             query_idx, slot = (offsets.square().sum(-1) < self.radius**2).nonzero(as_tuple=True)
-        return query_idx, cand[query_idx, slot]
+            return query_idx, self.table[rows[query_idx], slot]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -58,7 +59,7 @@ def synthetic_scene(num_points: int, voxel_size_m: float, seed: int = 0) -> Poin
 def synthetic_grasp(num_points: int, voxel_size_m: float, seed: int = 1) -> PointCloud:
     """A voxelized closed cylinder below the gripper origin, cut to ``num_points``."""
     rng = np.random.default_rng(seed)
-    radius = 0.6 * np.sqrt(num_points) * voxel_size_m / np.pi
+    radius = 0.75 * np.sqrt(num_points) * voxel_size_m / np.pi
     angle = rng.uniform(0, 2 * np.pi, 50 * num_points)
     height = rng.uniform(-2 * radius, 0.0, 50 * num_points)
     wall = np.column_stack((radius * np.cos(angle), radius * np.sin(angle), height))
@@ -71,7 +72,9 @@ def synthetic_grasp(num_points: int, voxel_size_m: float, seed: int = 1) -> Poin
     return cloud.subset(np.sort(rng.permutation(len(cloud))[:num_points]))
 
 
-def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int = 2) -> float:
+def _time_ms(fn: Callable[[], Any], repeats: int, warmup: int = 2) -> tuple[float, float]:
+    """(median, minimum) wall time in ms; on a shared machine the minimum is the better
+    estimate of the uncontended cost, the median of what a user will see."""
     for _ in range(warmup):
         fn()
     times = []
@@ -79,7 +82,7 @@ def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int = 2) -> float:
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return 1000 * statistics.median(times)
+    return 1000 * statistics.median(times), 1000 * min(times)
 
 
 def _poses(scene: PointCloud, num: int, regime: str, generator: torch.Generator) -> torch.Tensor:
@@ -94,6 +97,10 @@ def _poses(scene: PointCloud, num: int, regime: str, generator: torch.Generator)
     return transform_from_rt(rotation, translation)
 
 
+def _record(result: dict[str, Any], name: str, times: tuple[float, float]) -> None:
+    result[f"{name}_ms"], result[f"{name}_min_ms"] = times
+
+
 def run_benchmark(
     config: EDFConfig,
     scene_points: int = 3000,
@@ -102,7 +109,7 @@ def run_benchmark(
     repeats: int = 7,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Time one model configuration; all figures are medians in milliseconds.
+    """Time one model configuration: ``*_ms`` medians, ``*_min_ms`` minima, milliseconds.
 
     Args:
         config: the model to build (random weights: speed does not depend on them).
@@ -125,15 +132,16 @@ def run_benchmark(
         "threads": torch.get_num_threads(),
         "scene_points": len(scene),
         "num_poses": num_poses,
+        "load_average_1min": os.getloadavg()[0],
     }
     with torch.no_grad():
         encode = lambda: model.encode_scene_points(scene.xyz, scene.rgb)  # noqa: E731
-        result["encode_scene_ms"] = _median_ms(encode, max(3, repeats // 2), warmup=1)
+        _record(result, "encode_scene", _time_ms(encode, max(3, repeats // 2), warmup=1))
         scene_enc = encode()
         if config.mode == "place":
             result["grasp_points"] = len(grasp)
             grasp_fn = lambda: model.encode_grasp_points(grasp.xyz, grasp.rgb)  # noqa: E731
-            result["encode_grasp_ms"] = _median_ms(grasp_fn, max(3, repeats // 2), warmup=1)
+            _record(result, "encode_grasp", _time_ms(grasp_fn, max(3, repeats // 2), warmup=1))
             grasp_enc = grasp_fn()
         else:
             grasp_enc = model.encode_grasp_points(None)
@@ -152,8 +160,8 @@ def run_benchmark(
             energy = model.energy(leaf, scene_enc, grasp_enc)
             return torch.autograd.grad(energy.sum(), leaf)[0]
 
-        result[f"energy_{regime}_ms"] = _median_ms(forward, repeats)
-        result[f"energy_grad_{regime}_ms"] = _median_ms(with_grad, repeats)
+        _record(result, f"energy_{regime}", _time_ms(forward, repeats))
+        _record(result, f"energy_grad_{regime}", _time_ms(with_grad, repeats))
     return result
 
 
