@@ -1,0 +1,162 @@
+"""The evaluation runner: where the policy meets the simulator.
+
+One trial is the paper's protocol: observe the scene, sample a pick with the
+policy, execute it; observe the grasp cloud actually held and the scene, sample
+a place, execute it. Trials run in worker processes (one pybullet client and
+one single-threaded torch each), so both cores are used.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["TrialResult", "run_trial", "run_trials"]
+
+
+@dataclass
+class TrialResult:
+    """What happened in one seeded trial."""
+
+    seed: int
+    pick_success: bool
+    pick_reason: str
+    place_success: bool
+    place_reason: str
+    pick_time_s: float
+    place_time_s: float
+    pick_pose: list
+    place_pose: list
+
+    @property
+    def success(self) -> bool:
+        return self.pick_success and self.place_success
+
+    def to_dict(self) -> dict:
+        return {**asdict(self), "success": self.success}
+
+
+def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, image_path=None):
+    """Run one trial; never raises for a policy or execution failure (it is recorded)."""
+    from edf_ros.policy import PolicyError
+    from edf_ros.sim import Episode
+
+    with Episode(task, scenario, seed, sim_config) as episode:
+        pick_time = place_time = float("nan")
+        pick_pose = place_pose = None
+        place_success, place_reason = False, "pick failed"
+        try:
+            candidates = policy.infer("pick", episode.observe_scene(), seed=seed + 1)
+            pick_time = candidates.timings["total"]
+            pick_pose = candidates.poses[0]
+            pick = episode.execute_pick(pick_pose)
+            pick_success, pick_reason = pick.success, pick.reason
+        except PolicyError as error:
+            pick_success, pick_reason = False, f"policy: {error}"
+        if pick_success:
+            try:
+                grasp = episode.observe_grasp()
+                candidates = policy.infer("place", episode.observe_scene(), grasp, seed=seed + 2)
+                place_time = candidates.timings["total"]
+                place_pose = candidates.poses[0]
+                place = episode.execute_place(place_pose)
+                place_success, place_reason = place.success, place.reason
+            except PolicyError as error:
+                place_success, place_reason = False, f"policy: {error}"
+        if image_path is not None:
+            save_trial_image(
+                episode,
+                image_path,
+                f"{task}/{scenario} seed {seed}: "
+                f"pick {'ok' if pick_success else 'FAIL'}, "
+                f"place {'ok' if place_success else 'FAIL'}",
+            )
+    return TrialResult(
+        seed,
+        bool(pick_success),
+        pick_reason,
+        bool(place_success),
+        place_reason,
+        pick_time,
+        place_time,
+        None if pick_pose is None else np.asarray(pick_pose).tolist(),
+        None if place_pose is None else np.asarray(place_pose).tolist(),
+    )
+
+
+def save_trial_image(episode, path, title: str) -> None:
+    """The first scene camera's view at the end of the trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    _, images = episode.render_scene()
+    figure, axis = plt.subplots(figsize=(4.8, 3.8))
+    axis.imshow(images[0])
+    axis.set_title(title, fontsize=9)
+    axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+# ------------------------------------------------------------------ worker processes
+
+_WORKER = {}
+
+
+def _init_worker(checkpoint_dir, sampler_name, sim_config):
+    import torch
+
+    from edf_ros.policy import EDFPolicy, load_sampler_config
+
+    torch.set_num_threads(1)
+    _WORKER["policy"] = EDFPolicy.from_checkpoint_dir(
+        checkpoint_dir, load_sampler_config(sampler_name)
+    )
+    _WORKER["sim_config"] = sim_config
+
+
+def _run_in_worker(job):
+    task, scenario, seed, image_path = job
+    return run_trial(_WORKER["policy"], task, scenario, seed, _WORKER["sim_config"], image_path)
+
+
+def run_trials(
+    checkpoint_dir: str | os.PathLike,
+    task: str,
+    scenario: str,
+    seeds: list[int],
+    workers: int = 2,
+    sampler_name: str = "default",
+    sim_config=None,
+    image_dir=None,
+    num_images: int = 4,
+) -> Iterator[TrialResult]:
+    """Yield trial results as they finish (in seed order), from ``workers`` processes."""
+    jobs = [
+        (
+            task,
+            scenario,
+            seed,
+            None
+            if image_dir is None or i >= num_images
+            else os.path.join(image_dir, f"trial_{seed}.png"),
+        )
+        for i, seed in enumerate(seeds)
+    ]
+    if workers <= 1:
+        _init_worker(checkpoint_dir, sampler_name, sim_config)
+        for job in jobs:
+            yield _run_in_worker(job)
+        return
+    context = multiprocessing.get_context("spawn")  # no forked torch/pybullet state
+    with context.Pool(
+        workers, _init_worker, (str(checkpoint_dir), sampler_name, sim_config)
+    ) as pool:
+        yield from pool.imap(_run_in_worker, jobs)

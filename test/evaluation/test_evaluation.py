@@ -1,0 +1,88 @@
+"""The evaluation runner and its report, with stand-in policies (no trained model needed)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from edf_ros.evaluation import TrialResult, run_trial, summarize, wilson_interval, write_report
+from edf_ros.policy import PolicyError, PoseCandidates
+
+
+class FixedPosePolicy:
+    """Answers every request with one fixed pose, as a broken model might."""
+
+    def __init__(self, pose):
+        self.pose = pose
+        self.calls = []
+
+    def infer(self, stage, scene, grasp=None, num_samples=None, seed=None):
+        self.calls.append((stage, len(scene), None if grasp is None else len(grasp)))
+        return PoseCandidates(
+            self.pose[None], np.zeros(1), np.ones(1, int), scene.frame_id, {"total": 0.01}
+        )
+
+
+class RefusingPolicy:
+    def infer(self, *args, **kwargs):
+        raise PolicyError("no pick model loaded")
+
+
+def test_wilson_interval_brackets_the_rate():
+    low, high = wilson_interval(95, 100)
+    assert 0.88 < low < 0.95 < high < 0.99
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)  # textbook value
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+@pytest.mark.slow
+def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
+    far_away = np.eye(4)
+    far_away[:3, 3] = [5.0, 5.0, 5.0]
+    policy = FixedPosePolicy(far_away)
+    result = run_trial(policy, "mug", "upright", seed=3, image_path=tmp_path / "trial.png")
+    assert not result.pick_success and result.pick_reason
+    assert not result.place_success and result.place_reason == "pick failed"
+    assert [c[0] for c in policy.calls] == ["pick"] and policy.calls[0][1] > 100
+    assert (tmp_path / "trial.png").exists()
+    refused = run_trial(RefusingPolicy(), "mug", "upright", seed=3)
+    assert refused.pick_reason == "policy: no pick model loaded"
+
+
+def test_report_counts_rates_and_reasons(tmp_path):
+    def trial(seed, pick, place, reason=""):
+        return TrialResult(
+            seed,
+            pick,
+            "" if pick else reason,
+            place,
+            "" if place else reason,
+            0.2,
+            0.3 if pick else float("nan"),
+            None,
+            None,
+        )
+
+    results = [
+        trial(0, True, True),
+        trial(1, True, False, "fell off the peg"),
+        trial(2, False, False, "dropped"),
+        trial(3, True, True),
+    ]
+    summary = summarize(results)
+    assert summary["pick"]["successes"] == 3 and summary["total"]["successes"] == 2
+    assert summary["place"]["trials"] == 3
+    assert summary["failure_reasons"] == {"fell off the peg": 1, "dropped": 1}
+    assert summary["median_place_time_s"] == pytest.approx(0.3)
+    header = {
+        "task": "mug",
+        "scenario": "full",
+        "checkpoint": "c",
+        "sampler": "default",
+        "seeds": [0, 1, 2, 3],
+    }
+    write_report(tmp_path, header, results)
+    document = json.loads((tmp_path / "report.json").read_text())
+    assert document["summary"]["total"]["rate"] == 0.5 and len(document["trials"]) == 4
+    assert "| **total** | **0.50" in (tmp_path / "report.md").read_text()
