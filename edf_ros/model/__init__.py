@@ -1,6 +1,15 @@
 """The EDF model: equivariant encoders, key/query descriptor fields and the SE(3) energy.
 
-Imports no ROS, no simulator. See :mod:`edf_ros.model._edf` for the design.
+Typical use (the sampler and trainer)::
+
+    model = EDFModel(load_model_config("config/model.yaml", "place"))
+    scene = model.encode_scene(scene_cloud)          # once per observation
+    grasp = model.encode_grasp(grasp_cloud)          # once per grasp (None for pick)
+    e = model.energy(poses, scene, grasp)            # (B,) for poses (B, 4, 4), metres
+
+Imports no ROS, no simulator. Design and trade-offs: :mod:`edf_ros.model._edf`
+(energy, query side), :mod:`._field` (key/query fields), :mod:`._encoder`,
+:mod:`._neighbors`, :mod:`._wigner`. Speed: ``python -m edf_ros.model.benchmark``.
 """
 
 from edf_ros.model._checkpoint import (

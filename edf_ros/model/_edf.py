@@ -25,6 +25,24 @@ energy then sees the vacuum there, which training penalises.
 Energy: E(T) = sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
 c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
 mean 1. D(R) is a polynomial in R (see :mod:`edf_ros.model._wigner`).
+
+Where the cost goes (the trade-off of this design). Per observation: the
+tensor-product encoder on the points (hundreds of ms for 3,000 points) and a
+neighbour grid. Per pose: K posed query points, one grid lookup each, and
+for each (query point, neighbour) pair one gather of the point's row, a
+weight and a few outer products (:mod:`edf_ros.model._field`); plus one
+D(R) per pose. So E for 1,000 poses costs about as much as reading the
+features of the ~10 points near each posed query point, and its pose
+gradient about twice that. The price: the field between points is a
+normalised blend of point features plus offset-harmonics terms, not a full
+learned convolution; and the place query points are attention centroids
+(one cheap equivariant choice) rather than a sampled density.
+
+Locality. On the scene side E depends only on scene points within
+``receptive_radius_m`` of the posed query points. On the grasp side the
+attention softmax runs over the whole grasp cloud, so every grasp point can
+move the query points: the grasp cloud is the object in the gripper, small
+and segmented, so this is wanted.
 """
 
 from __future__ import annotations
