@@ -49,7 +49,7 @@ class CellGrid:
             self.dims = torch.ones(3, dtype=torch.long, device=device)
             self.keys = torch.zeros(0, dtype=torch.long, device=device)
             self.table = torch.zeros(1, 0, dtype=torch.long, device=device)
-            self.table_xyz = torch.zeros(1, 0, 3, dtype=points.dtype, device=device)
+            self.table_xyz = torch.zeros(1, 3, 0, dtype=points.dtype, device=device)
             return
         reach = math.ceil(self.radius / self.cell)
         self.origin = points.min(0).values - (reach + 1) * self.cell
@@ -80,7 +80,8 @@ class CellGrid:
         self.table[row + 1, col] = point_idx
         # candidate positions stored row by row: a lookup copies contiguous blocks instead
         # of gathering points one by one (the largest single cost of an energy call)
-        self.table_xyz = self._padded[self.table]
+        # laid out (rows, 3, C) so the distance test sums three contiguous slabs
+        self.table_xyz = self._padded[self.table].transpose(1, 2).contiguous()
 
     @property
     def max_candidates(self) -> int:
@@ -115,7 +116,10 @@ class CellGrid:
         """
         with torch.no_grad():
             rows = self._rows(queries)
+            active = rows.nonzero()[:, 0]  # queries in a reachable cell; the rest have none
+            rows = rows[active]
             # padding sits at infinity, so the distance test rejects it
-            offsets = queries.detach()[:, None, :] - self.table_xyz[rows]
-            query_idx, slot = (offsets.square().sum(-1) < self.radius**2).nonzero(as_tuple=True)
-            return query_idx, self.table[rows[query_idx], slot]
+            d = self.table_xyz[rows] - queries.detach()[active, :, None]  # (A, 3, C)
+            d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+            local, slot = (d2 < self.radius**2).nonzero(as_tuple=True)
+            return active[local], self.table[rows[local], slot]
