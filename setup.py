@@ -14,6 +14,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*.*")) for d in sorted(glob("models/*"))],
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -26,6 +28,9 @@ setup(
         # Nodes are added here (and so under lib/edf_ros for `ros2 run`) as they land.
         "console_scripts": [
             "edf = edf_ros.cli:main",
+            "perception_node = edf_ros.ros.perception_node:main",
+            "infer_node = edf_ros.ros.infer_node:main",
+            "mock_robot_node = edf_ros.ros.mock_robot_node:main",
         ],
     },
 )

@@ -1,0 +1,22 @@
+# infer_node parameters (edf_ros.inference.InferenceConfig and PerceptionConfig).
+infer_node:
+  ros__parameters:
+    task: mug                 # loads models/<task>/ when checkpoint_dir is empty
+    checkpoint_dir: ""
+    sampler: default          # section of config/sampling.yaml (default | paper)
+    sampling_file: ""
+    num_samples: 10           # poses returned when a request asks for 0
+    continuous: false         # true: sample on every processed scene/grasp cloud, publish targets
+    max_pending: 4            # requests queued behind the running one; more get 'busy'
+    torch_threads: 0
+    perception:               # how clouds sent inside service requests are processed
+      planning_frame: world
+      gripper_frame: gripper
+      workspace_min: [-0.3, -0.3, -0.01]
+      workspace_max: [0.3, 0.3, 0.35]
+      grasp_box_min: [-0.15, -0.15, -0.15]
+      grasp_box_max: [0.15, 0.15, 0.15]
+      scene_voxel_size_m: 0.017
+      grasp_voxel_size_m: 0.014
+      max_points: 3000000
+      min_points: 20

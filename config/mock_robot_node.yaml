@@ -1,0 +1,9 @@
+# mock_robot_node parameters (edf_ros.sim.robot.MockRobotConfig).
+mock_robot_node:
+  ros__parameters:
+    task: mug
+    scenario: full            # upright | pose | instance | distractor | full
+    seed: 0                   # first episode; ~/reset moves to the next
+    sim_profile: default      # section of config/sim.yaml
+    image_dir: ""             # set to save a camera image after every step
+    planning_frame: world

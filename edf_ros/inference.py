@@ -1,0 +1,60 @@
+"""Settings of the inference service, and loading its policy (no ROS here)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from edf_ros.paths import models_dir
+from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
+
+__all__ = ["InferenceConfig", "load_policy"]
+
+
+@dataclass(frozen=True)
+class InferenceConfig:
+    """What the inference node loads and how it serves."""
+
+    task: str = "mug"
+    """Task whose shipped models are loaded when ``checkpoint_dir`` is empty."""
+    checkpoint_dir: str = ""
+    """Folder with pick.pt / place.pt; '' = the shipped models/<task>."""
+    sampler: str = "default"
+    """Schedule: a section of ``sampling_file``."""
+    sampling_file: str = ""
+    """Sampling YAML; '' = the shipped config/sampling.yaml."""
+    num_samples: int = 10
+    """Distinct poses returned when a request asks for 0."""
+    continuous: bool = False
+    """Sample a pick on every new scene cloud and a place on every new grasp cloud, and
+    publish the best as pick_target / place_target."""
+    max_pending: int = 4
+    """Requests allowed to wait while one runs; more are answered 'busy'."""
+    torch_threads: int = 0
+    """torch intra-op threads (0: torch's default, one per core)."""
+
+    def __post_init__(self) -> None:
+        if not self.task and not self.checkpoint_dir:
+            raise ValueError("set task (for the shipped models) or checkpoint_dir")
+        if self.num_samples < 1 or self.max_pending < 0 or self.torch_threads < 0:
+            raise ValueError("num_samples must be >= 1; max_pending, torch_threads >= 0")
+
+
+def load_policy(config: InferenceConfig) -> EDFPolicy:
+    """The policy named by ``config``.
+
+    Raises:
+        PolicyError: missing or corrupt checkpoint (path and reason), bad schedule.
+    """
+    if config.torch_threads:
+        torch.set_num_threads(config.torch_threads)
+    directory = (
+        Path(config.checkpoint_dir) if config.checkpoint_dir else models_dir() / config.task
+    )
+    try:
+        sampler = load_sampler_config(config.sampler, config.sampling_file or None)
+    except ValueError as error:
+        raise PolicyError(f"sampling schedule '{config.sampler}': {error}") from error
+    return EDFPolicy.from_checkpoint_dir(directory, sampler)

@@ -1,0 +1,117 @@
+"""mock_robot_node: a PyBullet robot and camera bridge for the EDF pipeline.
+
+Publishes the scene cloud (planning frame) on ``scene_cloud_raw``; executes
+``pick_target`` / ``place_target`` poses; after a pick, publishes the scene
+then the grasp cloud (gripper frame) on ``grasp_cloud_raw``; reports every
+stage on ``execution_result``. ``~/reset`` (std_srvs/Trigger) starts the next
+seeded episode.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+
+from edf_interfaces.msg import ExecutionResult
+from edf_ros.config import ConfigError
+from edf_ros.ros.conversions import pose_msg_to_transform
+from edf_ros.ros.parameters import declare_config
+from edf_ros.ros.pointcloud2 import cloud_to_msg
+from edf_ros.ros.qos import LATCHED, RELIABLE
+from edf_ros.sim.robot import MockRobot, MockRobotConfig
+
+
+class MockRobotNode(Node):
+    def __init__(self) -> None:
+        super().__init__("mock_robot_node")
+        self.config = declare_config(self, MockRobotConfig)
+        self.planning_frame = self.declare_parameter("planning_frame", "world").value
+        self.robot = MockRobot(self.config)
+        self.clouds = {
+            k: self.create_publisher(PointCloud2, f"{k}_cloud_raw", LATCHED)
+            for k in ("scene", "grasp")
+        }
+        self.results = self.create_publisher(ExecutionResult, "execution_result", RELIABLE)
+        for stage in ("pick", "place"):
+            self.create_subscription(
+                PoseStamped, f"{stage}_target", lambda m, s=stage: self.on_target(s, m), LATCHED
+            )
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.publish_cloud("scene", self.robot.scene_cloud())
+        self.get_logger().info(
+            f"ready: {self.config.task}/{self.config.scenario} seed {self.robot.seed}"
+        )
+
+    def publish_cloud(self, kind: str, cloud) -> None:
+        header = Header(stamp=self.get_clock().now().to_msg(), frame_id=cloud.frame_id)
+        self.clouds[kind].publish(cloud_to_msg(cloud, header))
+
+    def on_target(self, stage: str, msg: PoseStamped) -> None:
+        if msg.header.frame_id != self.planning_frame:
+            self.report(
+                stage,
+                False,
+                f"pose in frame '{msg.header.frame_id}', expected '{self.planning_frame}'",
+                msg,
+            )
+            return
+        try:
+            pose = pose_msg_to_transform(msg.pose)
+        except ValueError as error:
+            self.report(stage, False, str(error), msg)
+            return
+        if stage == "pick" and self.robot.holding:
+            self.get_logger().info("ignoring pick_target: already holding an object")
+            return
+        result = self.robot.pick(pose) if stage == "pick" else self.robot.place(pose)
+        self.report(stage, result.success, result.reason, msg)
+        if stage == "pick" and result.success:
+            self.publish_cloud("scene", self.robot.scene_cloud())
+            self.publish_cloud("grasp", self.robot.grasp_cloud())
+
+    def report(self, stage: str, success: bool, reason: str, target: PoseStamped) -> None:
+        header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self.planning_frame)
+        self.results.publish(
+            ExecutionResult(header=header, task=stage, success=success, reason=reason, pose=target)
+        )
+        log = self.get_logger().info if success else self.get_logger().warning
+        log(f"{stage} {'succeeded' if success else 'failed'}{': ' + reason if reason else ''}")
+
+    def on_reset(self, request, response):
+        seed = self.robot.reset()
+        self.publish_cloud("scene", self.robot.scene_cloud())
+        response.success, response.message = True, f"episode seed {seed}"
+        return response
+
+    def destroy_node(self) -> None:
+        self.robot.close()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = MockRobotNode()
+    except (ConfigError, ValueError) as error:
+        print(f"mock_robot_node: cannot start: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
