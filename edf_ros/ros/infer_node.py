@@ -103,6 +103,10 @@ class InferNode(Node):
         except (PointCloud2Error, PerceptionError) as error:
             response.success, response.message = False, f"malformed request: {error}"
             return response
+        # A cloud sent in a request is the latest the node received, as a topic cloud would be.
+        for kind, cloud in (("scene", scene), ("grasp", grasp)):
+            if cloud is not None:
+                self.latest[kind] = cloud
         count = request.num_samples or self.config.num_samples
         result, message = self.run(request.task, scene, grasp, count, request.seed)
         response.success, response.message = result is not None, message

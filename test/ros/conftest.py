@@ -6,6 +6,7 @@ loopback DDS with a domain id of its own.
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import signal
@@ -23,7 +24,7 @@ TEST_DIR = Path(__file__).parent
 class NodeProcess:
     """A child process whose combined output is read line by line in the background."""
 
-    def __init__(self, args: list[str], name: str):
+    def __init__(self, args: list[str], name: str, env: dict[str, str]):
         self.name = name
         self.lines: list[str] = []
         self._changed = threading.Condition()
@@ -33,7 +34,7 @@ class NodeProcess:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            env={**os.environ, **env, "PYTHONUNBUFFERED": "1"},
         )
         threading.Thread(target=self._read, daemon=True).start()
 
@@ -61,8 +62,10 @@ class NodeProcess:
                         return match
                 seen = len(self.lines)
                 if self.process.poll() is not None and not self._reader_pending():
-                    pytest.fail(f"{self.name} exited ({self.process.returncode}) before "
-                                f"printing /{pattern}/:\n{self.output}")  # fmt: skip
+                    pytest.fail(
+                        f"{self.name} exited ({self.process.returncode}) before "
+                        f"printing /{pattern}/:\n{self.output}"
+                    )
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     pytest.fail(f"{self.name}: no /{pattern}/ within {timeout} s:\n{self.output}")
@@ -87,13 +90,22 @@ class NodeProcess:
         return self.process.returncode
 
 
+_domains = itertools.count()
+
+
 @pytest.fixture
 def start_process():
-    """Factory: ``start_process(args, name)`` -> NodeProcess; all are stopped at teardown."""
+    """Factory: ``start_process(args, name)`` -> NodeProcess; all are stopped at teardown.
+
+    Each test gets a DDS domain of its own: participants of an earlier test's
+    processes, still being cleaned up, then cannot match this test's nodes.
+    """
     started: list[NodeProcess] = []
+    base = int(os.environ.get("ROS_DOMAIN_ID", "1"))
+    domain = {"ROS_DOMAIN_ID": str((base + next(_domains)) % 100 + 1)}
 
     def start(args: list[str], name: str | None = None) -> NodeProcess:
-        process = NodeProcess(args, name or Path(args[0]).name)
+        process = NodeProcess(args, name or Path(args[0]).name, domain)
         started.append(process)
         return process
 

@@ -54,9 +54,13 @@ def test_round_trip(params):
 
 def test_separate_uint8_channels_with_padding_and_any_order():
     dtype = np.dtype(
-        {"names": ["b", "g", "r", "x", "y", "z"], "formats": ["u1"] * 3 + ["<f4"] * 3,
-         "offsets": [0, 1, 2, 8, 12, 16], "itemsize": 32}
-    )  # fmt: skip
+        {
+            "names": ["b", "g", "r", "x", "y", "z"],
+            "formats": ["u1"] * 3 + ["<f4"] * 3,
+            "offsets": [0, 1, 2, 8, 12, 16],
+            "itemsize": 32,
+        }
+    )
     records = np.zeros(5, dtype)
     records["x"] = np.arange(5)
     records["r"], records["g"], records["b"] = 255, 128, 0
