@@ -11,7 +11,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 1 )))
 
 INTERFACE_SOURCES := $(shell find edf_interfaces -type f 2>/dev/null)
 
-.PHONY: setup test lint demo clean
+.PHONY: setup test lint demo models clean
 
 setup: $(STAMPS)/deps $(STAMPS)/interfaces $(STAMPS)/editable
 
@@ -36,15 +36,24 @@ $(STAMPS)/editable: setup.py setup.cfg package.xml $(STAMPS)/deps
 	@touch $@
 
 lint: setup
-	$(VENV)/bin/ruff check edf_ros test tools
-	$(VENV)/bin/ruff format --check edf_ros test tools
+	$(VENV)/bin/ruff check edf_ros test tools launch
+	$(VENV)/bin/ruff format --check edf_ros test tools launch
 
 test: setup lint
 	$(VENV)/bin/pytest
 
+# The main job: one full mug episode through the three ROS nodes (EPISODES=N for more).
+EPISODES ?= 1
 demo: setup
-	@echo "make demo: the end-to-end ROS demo lands with the nodes issue (#6); not available yet." >&2
-	@exit 1
+	$(PY) -m edf_ros.ros.demo --task mug --scenario full --episodes $(EPISODES)
+
+# Regenerate the shipped models: 10 demonstrations and a training run per task.
+TASKS ?= mug bowl bottle
+models: setup
+	for task in $(TASKS); do \
+	  $(VENV)/bin/edf demos --task $$task --n 10 --mode rim --out data/demos/$$task && \
+	  $(VENV)/bin/edf train --task $$task --demos data/demos/$$task --out models/$$task || exit 1; \
+	done
 
 clean:
 	rm -rf build install log $(VENV)
