@@ -65,6 +65,37 @@ class SampleResult:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+class _Box:
+    """The translation support: an axis-aligned box in the chains' initial frame.
+
+    The target density is taken as zero outside it (poses off the workspace
+    mean nothing), so MH rejects proposals that leave it and the gradient
+    steps are projected back onto it. Expressed in ``init_frame``, it moves
+    with that frame, which keeps the sampler left-equivariant.
+    """
+
+    def __init__(self, low, high, frame: Tensor | None, dtype: torch.dtype) -> None:
+        self.low = torch.as_tensor(low, dtype=dtype)
+        self.high = torch.as_tensor(high, dtype=dtype)
+        self.frame = None if frame is None else frame.to(dtype)
+
+    def _local(self, translation: Tensor) -> Tensor:
+        if self.frame is None:
+            return translation
+        rotation, origin = self.frame[:3, :3], self.frame[:3, 3]
+        return (translation - origin) @ rotation
+
+    def contains(self, translation: Tensor) -> Tensor:
+        local = self._local(translation)
+        return ((local >= self.low) & (local <= self.high)).all(dim=-1)
+
+    def project(self, translation: Tensor) -> Tensor:
+        local = torch.maximum(torch.minimum(self._local(translation), self.high), self.low)
+        if self.frame is None:
+            return local
+        return local @ self.frame[:3, :3].T + self.frame[:3, 3]
+
+
 def quaternion_rate_matrix(q: Tensor) -> Tensor:
     """``L(q) (..., 4, 3)`` with ``dq/dt = 1/2 L(q) omega`` for body angular velocity omega.
 
@@ -79,7 +110,7 @@ def _randn(shape, generator, like: Tensor) -> Tensor:
     return torch.randn(shape, generator=generator, dtype=like.dtype).to(like.device)
 
 
-def _metropolis_hastings(energy_fn, poses, config, generator):
+def _metropolis_hastings(energy_fn, poses, config, generator, box):
     with torch.no_grad():
         energies = energy_fn(poses)
         for _ in range(config.mh_steps):
@@ -95,6 +126,7 @@ def _metropolis_hastings(energy_fn, poses, config, generator):
             log_accept = (energies - proposal_energies) / config.temperature
             uniform = torch.rand(energies.shape, generator=generator, dtype=poses.dtype)
             accept = torch.log(uniform.to(poses.device)) < log_accept
+            accept &= box.contains(proposal[:, :3, 3])
             poses = torch.where(accept[:, None, None], proposal, poses)
             energies = torch.where(accept, proposal_energies, energies)
         if config.resample:
@@ -118,7 +150,7 @@ def _clip(step: Tensor, max_norm: float) -> Tensor:
     return step * (max_norm / norm.clamp_min(max_norm))
 
 
-def _langevin(energy_fn, poses, config, generator):
+def _langevin(energy_fn, poses, config, generator, box):
     rotation, t = transform_to_rt(poses)
     q = matrix_to_quaternion(rotation)
     for _ in range(config.langevin_steps):
@@ -137,11 +169,11 @@ def _langevin(energy_fn, poses, config, generator):
         d_t = _clip(-dt_t * grad_t / temp + world_noise, config.langevin_max_translation_step_m)
         q = q + 0.5 * (rate @ d_omega[..., None])[..., 0]
         q = q / q.norm(dim=-1, keepdim=True)
-        t = t + d_t
+        t = box.project(t + d_t)
     return transform_from_rt(quaternion_to_matrix(q), t).detach()
 
 
-def _refine(energy_fn, poses, config):
+def _refine(energy_fn, poses, config, box):
     rotation, translation = transform_to_rt(poses.detach())
     omega = torch.zeros_like(translation, requires_grad=True)
     t = translation.clone().requires_grad_(True)
@@ -155,6 +187,8 @@ def _refine(energy_fn, poses, config):
         optimizer.zero_grad()
         energy_fn(transform_from_rt(rotation @ so3_exp(omega), t)).sum().backward()
         optimizer.step()
+        with torch.no_grad():
+            t.copy_(box.project(t))
     return transform_from_rt(rotation @ so3_exp(omega), t).detach()
 
 
@@ -198,7 +232,8 @@ def sample_poses(
     Args:
         energy_fn: poses (B, 4, 4) -> energies (B,).
         config: the schedule.
-        translation_low, translation_high: box (metres) of the initial translations.
+        translation_low, translation_high: box (metres) of the translations: chains start
+            uniformly in it and never leave it.
         generator: the only source of randomness.
         init_frame: optional (4, 4) transform applied on the left to the initial
             poses (the box is expressed in this frame).
@@ -211,15 +246,16 @@ def sample_poses(
     )
     if init_frame is not None:
         poses = init_frame.to(dtype) @ poses
-    poses, _ = _metropolis_hastings(energy_fn, poses, config, generator)
+    box = _Box(translation_low, translation_high, init_frame, dtype)
+    poses, _ = _metropolis_hastings(energy_fn, poses, config, generator, box)
     timings["mh"] = time.perf_counter() - start
     start = time.perf_counter()
     if config.langevin_steps:
-        poses = _langevin(energy_fn, poses, config, generator)
+        poses = _langevin(energy_fn, poses, config, generator, box)
     timings["langevin"] = time.perf_counter() - start
     start = time.perf_counter()
     if config.refine_steps:
-        poses = _refine(energy_fn, poses, config)
+        poses = _refine(energy_fn, poses, config, box)
     timings["refine"] = time.perf_counter() - start
     start = time.perf_counter()
     with torch.no_grad():

@@ -86,9 +86,15 @@ def test_sampler_reproduces_both_modes_in_proportion(generator):
     ]
     energy = bimodal_energy(modes, [0.7, 0.3])
     config = SamplerConfig(
-        num_chains=2000, mh_steps=600, resample=False, langevin_steps=0, refine_steps=0,
-        mh_rotation_std_rad=0.3, mh_translation_std_m=0.02, merge_translation_m=0.02,
-    )  # fmt: skip
+        num_chains=2000,
+        mh_steps=600,
+        resample=False,
+        langevin_steps=0,
+        refine_steps=0,
+        mh_rotation_std_rad=0.3,
+        mh_translation_std_m=0.02,
+        merge_translation_m=0.02,
+    )
     result = sample_poses(
         energy, config, (-0.05,) * 3, (0.11,) * 3, generator, dtype=torch.float64
     )
@@ -98,9 +104,13 @@ def test_sampler_reproduces_both_modes_in_proportion(generator):
     assert abs(fraction_a - 0.7) < 0.05, fraction_a
     # Both modes come back among the best distinct poses, refined onto the minima.
     refined = sample_poses(
-        energy, SamplerConfig(num_chains=200, mh_steps=100, refine_steps=60, langevin_steps=10),
-        (-0.05,) * 3, (0.11,) * 3, generator, dtype=torch.float64,
-    )  # fmt: skip
+        energy,
+        SamplerConfig(num_chains=200, mh_steps=100, refine_steps=60, langevin_steps=10),
+        (-0.05,) * 3,
+        (0.11,) * 3,
+        generator,
+        dtype=torch.float64,
+    )
     top_rotation, top_translation = transform_to_rt(refined.poses[:2])
     assert sorted(round(float(x), 2) for x in top_translation[:, 0]) == [0.0, 0.05]
     assert geodesic_angle(eye, rotation[nearer_a]).median() < 0.4
@@ -134,9 +144,14 @@ def test_sampler_is_reproducible_and_left_equivariant(generator):
     delta = random_transform(1, (-1,) * 3, (1,) * 3, generator, torch.float64)[0]
     inverse = torch.linalg.inv(delta)
     moved = sample_poses(
-        lambda poses: energy(inverse @ poses), config, (-0.1,) * 3, (0.1,) * 3,
-        torch.Generator().manual_seed(3), init_frame=delta, dtype=torch.float64,
-    )  # fmt: skip
+        lambda poses: energy(inverse @ poses),
+        config,
+        (-0.1,) * 3,
+        (0.1,) * 3,
+        torch.Generator().manual_seed(3),
+        init_frame=delta,
+        dtype=torch.float64,
+    )
     assert torch.allclose(moved.chain_poses, delta @ a.chain_poses, atol=1e-7)
 
 
@@ -166,6 +181,24 @@ def test_shipped_schedules_load():
     default = load_config(SamplerConfig, path, "default")
     paper = load_config(SamplerConfig, path, "paper")
     assert (paper.num_chains, paper.mh_steps, paper.langevin_steps, paper.refine_steps) == (
-        100, 1000, 300, 100,
-    )  # fmt: skip
+        100,
+        1000,
+        300,
+        100,
+    )
     assert default.mh_steps < paper.mh_steps
+
+
+def test_chains_never_leave_the_translation_box(generator):
+    """A minimum outside the box pulls chains to the box's face, not beyond it."""
+    energy = concentrated_energy(
+        torch.eye(3, dtype=torch.float64),
+        torch.tensor([0.5, 0.0, 0.0], dtype=torch.float64),
+        5.0,
+        0.05,
+    )
+    config = SamplerConfig(num_chains=64, mh_steps=50, langevin_steps=30, refine_steps=30)
+    result = sample_poses(energy, config, (-0.1,) * 3, (0.1,) * 3, generator, dtype=torch.float64)
+    translation = result.chain_poses[:, :3, 3]
+    assert (translation >= -0.1 - 1e-12).all() and (translation <= 0.1 + 1e-12).all()
+    assert translation[:, 0].max() > 0.09  # pushed against the face nearest the minimum
