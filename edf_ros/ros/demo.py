@@ -19,21 +19,21 @@ from pathlib import Path
 from edf_ros.paths import config_path, models_dir
 
 
-def node_process(module: str, parameters: list[str], log_dir: Path, env) -> subprocess.Popen:
+def node_command(module: str, parameters: list[str]) -> list[str]:
+    """argv that runs node ``module`` with its config/<node>.yaml and ``-p`` overrides."""
     name = module.rsplit(".", 1)[-1]
-    args = [
-        sys.executable,
-        "-m",
-        module,
-        "--ros-args",
-        "--params-file",
-        str(config_path(f"{name}.yaml")),
-    ]
+    args = [sys.executable, "-m", module, "--ros-args"]
+    args += ["--params-file", str(config_path(f"{name}.yaml"))]
     for parameter in parameters:
         args += ["-p", parameter]
-    log = open(log_dir / f"{name}.log", "w")  # noqa: SIM115 (closed with the process)
+    return args
+
+
+def node_process(module: str, parameters: list[str], log_dir: Path, env) -> subprocess.Popen:
+    log = open(log_dir / f"{module.rsplit('.', 1)[-1]}.log", "w")  # noqa: SIM115 (lives with the process)
+    command = node_command(module, parameters)
     return subprocess.Popen(
-        args, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env
+        command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env
     )
 
 

@@ -11,10 +11,9 @@ from __future__ import annotations
 import sys
 import threading
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
@@ -22,7 +21,6 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from edf_interfaces.srv import SamplePoses
-from edf_ros.config import ConfigError
 from edf_ros.inference import InferenceConfig, load_policy
 from edf_ros.perception import CloudProcessor, PerceptionConfig, PerceptionError
 from edf_ros.policy import PolicyError
@@ -31,6 +29,7 @@ from edf_ros.ros.markers import candidate_markers
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import PointCloud2Error, msg_to_cloud
 from edf_ros.ros.qos import LATCHED
+from edf_ros.ros.spin import run_node
 
 
 class InferNode(Node):
@@ -145,24 +144,12 @@ class InferNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = InferNode()
-    except (ConfigError, PolicyError, ValueError) as error:
-        print(f"infer_node: cannot start: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = MultiThreadedExecutor(num_threads=node.config.max_pending + 3)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(
+        InferNode,
+        "infer_node",
+        lambda node: MultiThreadedExecutor(num_threads=node.config.max_pending + 3),
+        args,
+    )
 
 
 if __name__ == "__main__":

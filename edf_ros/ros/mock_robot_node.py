@@ -11,20 +11,18 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from edf_interfaces.msg import ExecutionResult
-from edf_ros.config import ConfigError
 from edf_ros.ros.conversions import pose_msg_to_transform
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import cloud_to_msg
 from edf_ros.ros.qos import LATCHED, RELIABLE
+from edf_ros.ros.spin import run_node
 from edf_ros.sim.robot import MockRobot, MockRobotConfig
 
 
@@ -96,21 +94,7 @@ class MockRobotNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = MockRobotNode()
-    except (ConfigError, ValueError) as error:
-        print(f"mock_robot_node: cannot start: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(MockRobotNode, "mock_robot_node", args=args)
 
 
 if __name__ == "__main__":

@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
-from edf_ros.config import ConfigError
 from edf_ros.perception import CloudProcessor, PerceptionConfig, PerceptionError
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import PointCloud2Error, cloud_to_msg, msg_to_cloud
 from edf_ros.ros.qos import LATCHED, qos_by_name
+from edf_ros.ros.spin import run_node
 
 
 class PerceptionNode(Node):
@@ -54,21 +52,7 @@ class PerceptionNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = PerceptionNode()
-    except (ConfigError, ValueError) as error:
-        print(f"perception_node: invalid parameters: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PerceptionNode, "perception_node", args=args)
 
 
 if __name__ == "__main__":

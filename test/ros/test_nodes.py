@@ -2,8 +2,6 @@
 
 import json
 import signal
-import sys
-from pathlib import Path
 
 import pytest
 import torch
@@ -11,10 +9,10 @@ import yaml
 
 from edf_ros.model import EDFConfig, EDFModel, save_checkpoint
 from edf_ros.model._config import EncoderConfig
+from edf_ros.ros import demo
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-CONFIG = Path(__file__).parents[2] / "config"
 FAST_SCHEDULE = {
     "num_chains": 48,
     "mh_steps": 10,
@@ -24,18 +22,7 @@ FAST_SCHEDULE = {
 
 
 def node_command(module, *parameters):
-    name = module.rsplit(".", 1)[-1]
-    args = [
-        sys.executable,
-        "-m",
-        module,
-        "--ros-args",
-        "--params-file",
-        str(CONFIG / f"{name}.yaml"),
-    ]
-    for parameter in parameters:
-        args += ["-p", parameter]
-    return args
+    return demo.node_command(module, list(parameters))
 
 
 @pytest.fixture(scope="module")
