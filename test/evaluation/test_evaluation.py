@@ -86,3 +86,34 @@ def test_report_counts_rates_and_reasons(tmp_path):
     document = json.loads((tmp_path / "report.json").read_text())
     assert document["summary"]["total"]["rate"] == 0.5 and len(document["trials"]) == 4
     assert "| **total** | **0.50" in (tmp_path / "report.md").read_text()
+
+
+def test_tables_print_ours_beside_the_papers_and_say_what_was_not_run(tmp_path):
+    from edf_ros.evaluation.tables import report_name, write_tables
+
+    def trial(seed, ok):
+        return TrialResult(
+            seed,
+            ok,
+            "" if ok else "dropped",
+            ok,
+            "" if ok else "pick failed",
+            0.4,
+            0.6,
+            None,
+            None,
+        )
+
+    header = {
+        "task": "mug",
+        "scenario": "full",
+        "checkpoint": "c",
+        "sampler": "default",
+        "seeds": [0, 1],
+    }
+    write_report(tmp_path / report_name("mug", "full"), header, [trial(0, True), trial(1, False)])
+    text = write_tables(tmp_path)
+    full_row = next(line for line in text.splitlines() if line.startswith("| full |"))
+    assert "0.50 [" in full_row and "0.95" in full_row  # ours, then the paper's
+    assert "not run" in full_row  # bowl and bottle were not evaluated
+    assert "0.40 s / 0.60 s" in text and (tmp_path / "tables.md").exists()
