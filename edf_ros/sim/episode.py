@@ -189,7 +189,7 @@ class Episode:
         best = None
         for T_goal in self.task.place_targets(self.world, self.scene.target):
             T = T_goal @ np.linalg.inv(T_gripper_object)
-            if not self._reachable(T):
+            if not self._reachable(T) or not self._place_clear(T):
                 continue
             angle = np.linalg.norm(
                 Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec()
@@ -225,6 +225,27 @@ class Episode:
             )
         finally:
             self.gripper.teleport(saved)
+
+    def _place_clear(self, T: np.ndarray) -> bool:
+        """Whether the gripper clears everything but the held object at ``T`` and on retreat.
+
+        (A mug hangs with its axis about horizontal, so the gripper holding its rim
+        points sideways and, on one of the two sides, its palm sat on the scene.)
+        """
+        saved = self.gripper.pose()
+        try:
+            for pose in (T, self._retreat_pose(T)):
+                self.gripper.teleport(pose)
+                if any(d < 0.002 for n, d in self._clearances().items() if n != TARGET):
+                    return False
+            return True
+        finally:
+            self.gripper.teleport(saved)
+
+    def _retreat_pose(self, T: np.ndarray) -> np.ndarray:
+        retreat = T.copy()
+        retreat[:3, 3] -= self.config.execution.retreat_m * T[:3, 2]
+        return retreat
 
     def _clearances(self) -> dict[str, float]:
         self.world.client.performCollisionDetection()
@@ -297,8 +318,7 @@ class Episode:
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
         self.holding = False
-        retreat = T.copy()
-        retreat[:3, 3] -= ex.retreat_m * T[:3, 2]
+        retreat = self._retreat_pose(T)
         failure = self._move(retreat, allowed={TARGET, FIXTURE}, check_contacts=False)
         self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
         if failure is not None:

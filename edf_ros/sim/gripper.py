@@ -49,7 +49,7 @@ class GripperConfig:
     finger_width_m: float = 0.02
     finger_thickness_m: float = 0.01
     palm_depth_m: float = 0.02
-    grip_force_n: float = 40.0
+    grip_force_n: float = 80.0
     move_force_n: float = 500.0
     speed_m_s: float = 0.4
     angular_speed_rad_s: float = 2.0
@@ -119,7 +119,11 @@ class Gripper:
         )
         world.register(self.NAME, self.body, dynamic=False)
         for link in (-1, 0, 1):
-            c.changeDynamics(self.body, link, lateralFriction=1.5, spinningFriction=0.002)
+            # friction anchors: without them a rim grasp crept (rotated about the closing
+            # axis) by several degrees per carry, enough to miss the hanger's peg
+            c.changeDynamics(
+                self.body, link, lateralFriction=1.5, spinningFriction=0.002, frictionAnchor=1
+            )
         for joint in (0, 1):
             c.changeDynamics(self.body, joint, jointLowerLimit=0.0, jointUpperLimit=half_open)
             c.resetJointState(self.body, joint, half_open)

@@ -29,18 +29,58 @@ PEG_TILT_DEG = 25.0
 PEG_LENGTH, PEG_RADIUS = 0.12, 0.005
 POST_RADIUS, POST_HEIGHT, POST_X = 0.01, 0.20, -0.04
 HANG_AT = 0.08  # distance along the peg from the post axis where the handle is placed
+PEG_ROLLING_FRICTION = 0.003
+PREPLACE_BEYOND_TIP = 0.075  # the handle starts its slide this far beyond the peg tip
 
 
-def handle_hole(params: ShapeParams) -> tuple[np.ndarray, float]:
-    """Point in the handle hole just under its top inner edge, and the hole's half height."""
+def handle_hole(params: ShapeParams) -> tuple[np.ndarray, float, np.ndarray]:
+    """Where the peg goes through the handle, object frame (in the handle's ``xz`` plane).
+
+    Returns:
+        point: (3,) centre of the largest circle that fits in the free part of
+            the hole (between the mug's outer wall and the handle's inner arc):
+            the peg threads the hole there, with the most clearance all round.
+        radius: that circle's radius (the peg's clearance is ``radius - PEG_RADIUS``).
+        centre: (3,) centre of the handle's arc; a hanging mug rests with the
+            arc's top on the peg, so its centre of mass hangs below this point.
+    """
     d = params.dims
     a, b = d["handle_radius"], d["handle_tube"]
     zc = d["height"] * d["handle_z_frac"]
     r_at = d["radius"] + d["taper"] * d["handle_z_frac"]
-    xc = r_at - 0.003
-    x_hole = 0.5 * (r_at + xc + a - b)
-    top = zc + np.sqrt(max((a - b) ** 2 - (x_hole - xc) ** 2, 0.0))
-    return np.array([x_hole, 0.0, top - PEG_RADIUS - 0.004]), a - b
+    xc = r_at - 0.003  # as built in objects._handle
+    hole = a - b
+    slope = d["taper"] / d["height"]  # the outer wall: x = radius + slope * z
+    x, z = np.meshgrid(np.linspace(xc, xc + hole, 61), np.linspace(zc - hole, zc + hole, 121))
+    to_arc = hole - np.hypot(x - xc, z - zc)
+    to_wall = (x - d["radius"] - slope * z) / np.hypot(1.0, slope)
+    clearance = np.minimum(to_arc, to_wall)
+    i = np.unravel_index(np.argmax(clearance), clearance.shape)
+    return np.array([x[i], 0.0, z[i]]), float(clearance[i]), np.array([xc, 0.0, zc])
+
+
+def hanging_rotation(params: ShapeParams, com: np.ndarray, peg: np.ndarray) -> np.ndarray:
+    """``R_world_object`` of the mug at rest on a peg along ``peg`` (unit, world frame).
+
+    The handle's hole axis (object ``y``) lies along the peg and the mug is
+    turned about it until its centre of mass ``com`` (object frame) hangs
+    straight below the handle's arc centre, where gravity holds it: released
+    in this attitude a mug barely swings. (Released upright, it swung through
+    about 80 deg, kept moving for over 2 s and could throw itself off the peg.)
+    """
+    _, _, centre = handle_hole(params)
+    u = centre - com
+    u = np.array([u[0], 0.0, u[2]]) / np.hypot(u[0], u[2])  # object frame, towards the arc
+    up = np.array([0, 0, 1.0])
+    # (Gravity then twists the handle about 20 deg on the tilted peg, a slow settle;
+    # turning the mug so far beforehand would angle the hole against the peg and
+    # the peg would graze a wide mug's body while the handle slides on.)
+    z = up - np.dot(up, peg) * peg
+    z /= np.linalg.norm(z)
+    y = peg
+    world_axes = np.column_stack([np.cross(y, z), y, z])
+    object_axes = np.column_stack([np.cross([0, 1.0, 0], u), [0, 1.0, 0], u])
+    return world_axes @ object_axes.T
 
 
 class MugTask(Task):
@@ -93,7 +133,14 @@ class MugTask(Task):
         )
         pos, quat = matrix_to_pose(T_world_fixture)
         world.register(FIXTURE, c.createMultiBody(0, col, vis, pos, quat), dynamic=False)
-        c.changeDynamics(world.bodies[FIXTURE], -1, lateralFriction=1.0)
+        # rolling and spinning friction at the peg damp a released mug's swing on it
+        c.changeDynamics(
+            world.bodies[FIXTURE],
+            -1,
+            lateralFriction=1.0,
+            rollingFriction=PEG_ROLLING_FRICTION,
+            spinningFriction=PEG_ROLLING_FRICTION,
+        )
         self.T_world_fixture = T_world_fixture
         return {"kind": "hanger", "peg_tilt_deg": PEG_TILT_DEG, "peg_length": PEG_LENGTH}
 
@@ -127,25 +174,27 @@ class MugTask(Task):
         return rim + handle
 
     def place_targets(self, world: SimWorld, params: ShapeParams) -> list[np.ndarray]:
-        """Handle hole threaded on the peg, mug axis as upright as the peg allows, both sides."""
+        """Handle threaded on the peg, mug in its hanging attitude, facing either side."""
         root, direction = self._peg()
-        up = np.array([0, 0, 1.0])
-        z = up - np.dot(up, direction) * direction
-        z /= np.linalg.norm(z)
-        point, _ = handle_hole(params)
+        point, _, _ = handle_hole(params)
+        com = -world.offsets[TARGET][:3, 3]  # T_body_object = translation by -com
         targets = []
-        for y in (direction, -direction):
-            R = np.column_stack([np.cross(y, z), y, z])
+        for peg in (direction, -direction):
             T = np.eye(4)
-            T[:3, :3] = R
-            T[:3, 3] = root + HANG_AT * direction - R @ point
+            T[:3, :3] = hanging_rotation(params, com, peg)
+            T[:3, 3] = root + HANG_AT * direction - T[:3, :3] @ point
             targets.append(T)
         return targets
 
     def preplace_offset(self, world: SimWorld, distance_m: float) -> np.ndarray:
-        """Out beyond the peg tip, so the handle slides onto the peg along it."""
+        """Out along the peg, far enough beyond its tip that the mug's body clears it.
+
+        The handle then slides onto the peg along it; at the nominal distance the
+        body (which reaches ``radius + taper`` along the peg from the handle)
+        overhung the tip while coming down to the pre-place pose and hit it.
+        """
         _, direction = self._peg()
-        return distance_m * direction
+        return max(distance_m, PREPLACE_BEYOND_TIP + PEG_LENGTH - HANG_AT) * direction
 
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
         world.step(world.steps_for(execution.hang_check_s))
