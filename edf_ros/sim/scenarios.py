@@ -36,6 +36,10 @@ from edf_ros.sim.world import SimWorld, matrix_to_pose
 __all__ = ["PYBULLET_DISTRACTORS", "Scene", "build_scene"]
 
 TARGET_CENTRE = np.array([0.0, -0.1])
+# a lying target's grasp line: from its top end outwards (pre-grasp offset + palm),
+# and how far distractor centres keep from it (half a palm + a distractor's radius)
+CORRIDOR_LENGTH_M, CORRIDOR_CLEARANCE_M = 0.14, 0.11
+CORRIDOR_FOOTPRINT_M = 0.065  # and how far its footprint keeps (half a palm + margin)
 FIXTURE_CENTRE = np.array([0.0, 0.14])
 # pybullet_data objects used only as distractors (never targets), with a scale
 PYBULLET_DISTRACTORS = (
@@ -136,9 +140,18 @@ def build_scene(task_name: str, scenario: str, seed: int, config: SimConfig) -> 
 
     names = []
     if scenario in ("distractor", "full"):
-        names = _add_distractors(world, config, rng_distractor, xy, fixture_xy, cache)
+        corridor = _grasp_corridor(world.object_pose(TARGET), params)
+        names = _add_distractors(world, config, rng_distractor, xy, fixture_xy, cache, corridor)
     gripper = Gripper(world, config.gripper, _park_pose(config))
     world.step(world.steps_for(1.5))
+    if names:  # a lying target may have rolled while settling: clear its grasp line again
+        corridor = _grasp_corridor(world.object_pose(TARGET), params)
+        blocking = [name for name in names if _blocks(world, name, corridor)]
+        for name in blocking:
+            world.remove(name)
+            names.remove(name)
+        if blocking:
+            world.step(world.steps_for(0.3))
     return Scene(
         world, gripper, task, task_name, scenario, seed, params, fixture, names, support_h
     )
@@ -152,19 +165,62 @@ def _park_pose(config: SimConfig) -> np.ndarray:
     return T
 
 
-def _add_distractors(world, config, rng, target_xy, fixture_xy, cache) -> list[str]:
+def _top_height(params: ShapeParams) -> float:
+    """Height of the target's open end or cap above its base, object frame."""
+    d = params.dims
+    if params.kind == "bottle":
+        return d["body_height"] + d["shoulder"] + d["neck_height"]
+    return d["depth"] if params.kind == "bowl" else d["height"]
+
+
+def _grasp_corridor(T_target: np.ndarray, params: ShapeParams):
+    """Segment ``(start, end)`` in xy a gripper needs free to grasp a lying target, or None.
+
+    A lying target is grasped at its top end (rim or cap) along its axis: the
+    pre-grasp pose sits ``pregrasp_offset_m`` beyond it, with the palm behind.
+    Distractors ringed round the centre blocked that line (bottle ``full``
+    scenes with no feasible expert grasp), so they keep clear of it.
+    """
+    axis = T_target[:3, 2]
+    if abs(axis[2]) > 0.7:  # upright or nearly: grasped from above
+        return None
+    direction = axis[:2] / np.linalg.norm(axis[:2])
+    top = (T_target @ np.array([0, 0, _top_height(params), 1.0]))[:2]
+    return top, top + CORRIDOR_LENGTH_M * direction
+
+
+def _segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    d = end - start
+    t = np.clip(np.dot(point - start, d) / np.dot(d, d), 0.0, 1.0)
+    return float(np.linalg.norm(point - (start + t * d)))
+
+
+def _blocks(world: SimWorld, name: str, corridor) -> bool:
+    """Whether body ``name``'s footprint comes within ``CORRIDOR_FOOTPRINT_M`` of ``corridor``."""
+    if corridor is None:
+        return False
+    low, high = world.aabb(name)
+    reach = float(np.max(high[:2] - low[:2])) / 2
+    return _segment_distance((low[:2] + high[:2]) / 2, *corridor) - reach < CORRIDOR_FOOTPRINT_M
+
+
+def _add_distractors(world, config, rng, target_xy, fixture_xy, cache, corridor=None) -> list[str]:
     pool: list[tuple[str, object]] = [("urdf", entry) for entry in PYBULLET_DISTRACTORS]
     pool += [("primitive", kind) for kind in ("box", "cylinder", "cone")]
     pool += [("mesh", spec) for spec in config.distractor_meshes]
     placed: list[np.ndarray] = []
     names = []
     for i in range(config.n_distractors):
-        for _ in range(100):
+        for _ in range(200):
             angle, radius = rng.uniform(0, 2 * np.pi), rng.uniform(0.12, 0.19)
             xy = target_xy + radius * np.array([np.cos(angle), np.sin(angle)])
             ok = np.all(np.abs(xy) < 0.26) and np.linalg.norm(xy - fixture_xy) > 0.17
+            if corridor is not None:
+                ok = ok and _segment_distance(xy, *corridor) > CORRIDOR_CLEARANCE_M
             if ok and all(np.linalg.norm(xy - other) > 0.09 for other in placed):
                 break
+        else:
+            continue  # no free spot left: fewer distractors rather than a blocked target
         placed.append(xy)
         kind, entry = pool[int(rng.integers(len(pool)))]
         name = f"distractor{i}"
@@ -190,5 +246,8 @@ def _add_distractors(world, config, rng, target_xy, fixture_xy, cache) -> list[s
             asset = mesh_asset(path, scale, 0.15, random_rgba(rng), cache)
             world.add_asset(name, asset, T)
         _drop_onto(world, name, 0.0)
+        if _blocks(world, name, corridor):
+            world.remove(name)
+            continue
         names.append(name)
     return names

@@ -15,7 +15,7 @@ class BottleTask(PlateTask):
     """Bottle grasps.
 
     ``fixed``: over the cap along the bottle's axis, fingers along the object's
-    ``y`` axis. ``rim``: over the cap at any roll, straight or tilted 20 deg.
+    ``y`` axis. ``rim``: over the cap at any roll (every 15 deg), straight or tilted 20 deg.
     ``rim_or_handle``: those, or from the side around the neck.
     """
 
@@ -26,7 +26,9 @@ class BottleTask(PlateTask):
         top = d["body_height"] + d["shoulder"] + d["neck_height"]
         axis = np.array([0, 0, 1.0])
         out = []
-        for roll in np.radians(np.arange(0, 180, 30)):
+        # every 15 deg of roll: a slim bottle lying on the table has its cap only
+        # 25 mm up, and the open palm clears the table only within ~8 deg of level
+        for roll in np.radians(np.arange(0, 180, 15)):
             closing = np.array([-np.sin(roll), np.cos(roll), 0.0])
             for tilt in (0.0, np.radians(20)):
                 side = np.cross(closing, axis)
