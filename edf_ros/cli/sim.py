@@ -1,4 +1,5 @@
-"""``edf sim show``: render a scene (camera views and point clouds) to an image file."""
+"""``edf sim show`` renders a scene (camera views and point clouds) to an image file;
+``edf sim sweep`` measures the scripted expert's success per task and scenario."""
 
 from __future__ import annotations
 
@@ -83,6 +84,49 @@ def show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seeds(text: str) -> list[int]:
+    from edf_ros.sim.sweep import parse_seeds
+
+    try:
+        return parse_seeds(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    from edf_ros.sim.sweep import format_table, sweep
+
+    config = load_sim_config(args)
+    seeds = args.seeds
+    tasks, scenarios = args.task or ["mug", "bowl", "bottle"], args.scenario or None
+    if scenarios is None:
+        from edf_ros.sim.config import SCENARIOS
+
+        scenarios = list(SCENARIOS)
+    total = len(tasks) * len(scenarios) * len(seeds)
+    failed = 0
+    with tqdm(total=total, desc="expert sweep", unit="episode") as bar:
+
+        def on_result(task: str, scenario: str, seed: int, reason: str) -> None:
+            nonlocal failed
+            failed += bool(reason)
+            bar.set_postfix_str(f"{task}/{scenario} failed={failed}", refresh=False)
+            bar.update(1)
+
+        report = sweep(tasks, scenarios, seeds, config, args.mode, args.workers, on_result)
+    report["profile"] = args.profile
+    print(format_table(report))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report, indent=1) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from edf_ros.sim.config import SCENARIOS, TASKS
     from edf_ros.sim.tasks import DEMO_MODES
@@ -99,9 +143,25 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--out", type=Path, default=Path("scene.png"))
     add_sim_config_args(p)
+    p.set_defaults(func=show)
+    p = sub.add_parser(
+        "sweep", help="the scripted expert's success per task and scenario over many seeds"
+    )
+    p.add_argument("--task", choices=TASKS, action="append", help="repeatable; default all")
+    p.add_argument(
+        "--scenario", choices=SCENARIOS, action="append", help="repeatable; default all"
+    )
+    p.add_argument(
+        "--seeds", type=_seeds, default="0:100", help="half-open range 0:100 or a list 3,7,9"
+    )
+    p.add_argument("--mode", choices=DEMO_MODES, default="rim", help="expert grasp mode")
+    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--out", type=Path, default=None, help="JSON report file")
+    add_sim_config_args(p)
+    p.set_defaults(func=run_sweep)
     args = parser.parse_args(argv)
     try:
-        return show(args)
+        return args.func(args)
     except ConfigError as error:
         parser.error(str(error))
     return 2

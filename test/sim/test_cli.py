@@ -75,3 +75,17 @@ def test_bad_config_is_reported(tmp_path, capsys):
             ]
         )
     assert "scene_width" in capsys.readouterr().err
+
+
+def test_sweep_reports_per_cell_with_reasons(ci_config):
+    from edf_ros.sim.sweep import format_table, parse_seeds, sweep
+
+    assert parse_seeds("3:6") == [3, 4, 5] and parse_seeds("1,4") == [1, 4]
+    with pytest.raises(ValueError, match="seeds"):
+        parse_seeds("a:b")
+    seen = []
+    report = sweep(["mug"], ["upright"], [0], ci_config, on_result=lambda *r: seen.append(r))
+    (cell,) = report["cells"]
+    assert (cell["task"], cell["scenario"], cell["n"]) == ("mug", "upright", 1)
+    assert cell["successes"] == 1, cell["failed_seeds"]
+    assert len(seen) == 1 and "mug" in format_table(report)
