@@ -1,0 +1,371 @@
+"""The measurements of ``edf bench``: each function returns plain data for bench.json.
+
+Times are seconds (``summarize``: median, min, max, quartiles, values). Everything
+runs in this process on the CPU (or ``device``) except the ROS measurements
+(:mod:`edf_ros.bench.ros`), which start real processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from edf_ros.bench.config import BenchConfig
+from edf_ros.bench.inputs import parameter_count, resample_surface
+from edf_ros.bench.stats import PeakMemory, growth, summarize
+from edf_ros.geometry import PointCloud
+from edf_ros.perception import CloudProcessor
+from edf_ros.policy import STAGES, EDFPolicy
+from edf_ros.sampling import SamplerConfig
+
+__all__ = [
+    "TINY_STEPS",
+    "measure_inference",
+    "measure_perception",
+    "measure_schedules",
+    "measure_scaling",
+    "measure_training",
+    "with_steps",
+]
+
+STEP_KEYS = {"mh": "mh_steps", "langevin": "langevin_steps", "refine": "refine_steps"}
+TINY_STEPS = {"mh_steps": 3, "langevin_steps": 2, "refine_steps": 2}
+"""A few steps of each kind: warm-up runs touch every code path at little cost."""
+
+
+def with_steps(sampler: SamplerConfig, **changes) -> SamplerConfig:
+    return dataclasses.replace(sampler, **changes)
+
+
+def _codec():
+    """The PointCloud2 codec, or None where the ROS message wheels are not installed."""
+    try:
+        from edf_ros.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
+    except ImportError:
+        return None
+    return cloud_to_msg, msg_to_cloud
+
+
+def _timed(fn: Callable[[], object]) -> tuple[float, object]:
+    start = time.perf_counter()
+    value = fn()
+    return time.perf_counter() - start, value
+
+
+def measure_perception(
+    raw_scene: PointCloud,
+    sizes: list[int],
+    repeats: int,
+    processor: CloudProcessor,
+    spacing_m: float,
+) -> list[dict]:
+    """PointCloud2 decode, then crop + voxel downsample, per raw scene size."""
+    codec = _codec()
+    rows = []
+    for size in sizes:
+        cloud = resample_surface(raw_scene, size, spacing_m, seed=size)
+        msg = codec[0](cloud) if codec else None
+        decode, process, total = [], [], []
+        for i in range(repeats + 1):
+            t_decode, decoded = _timed(lambda: codec[1](msg)) if codec else (0.0, cloud)  # noqa: B023
+            t_process, processed = _timed(lambda: processor.scene(decoded))  # noqa: B023
+            if i:  # the first run is the warm-up
+                decode.append(t_decode)
+                process.append(t_process)
+                total.append(t_decode + t_process)
+        rows.append(
+            {
+                "raw_points": size,
+                "message_bytes": len(msg.data) if codec else None,
+                "downsampled_points": len(processed),
+                "decode": summarize(decode) if codec else None,
+                "crop_downsample": summarize(process),
+                "total": summarize(total),
+            }
+        )
+    return rows
+
+
+def measure_inference(
+    policy: EDFPolicy,
+    scene: PointCloud,
+    grasp: PointCloud,
+    repeats: int,
+    seed: int = 0,
+    warmup: bool = True,
+) -> dict:
+    """End-to-end ``policy.infer`` per stage with its per-step timings, after a warm-up.
+
+    Returns:
+        ``{stage: {timing name: summary}}`` with the names of ``PoseCandidates.timings``
+        (encode_scene, encode_grasp, mh, langevin, refine, merge, total), plus
+        ``peak_rss_mb`` and ``candidates`` per stage.
+    """
+    if warmup:
+        tiny = EDFPolicy(policy.models, with_steps(policy.sampler, **TINY_STEPS))
+        for stage in STAGES:
+            tiny.infer(stage, scene, grasp, seed=seed)
+    result = {}
+    for stage in STAGES:
+        runs, peaks, found = [], [], []
+        for i in range(repeats):
+            with PeakMemory() as peak:
+                candidates = policy.infer(stage, scene, grasp, seed=seed + i)
+            runs.append(candidates.timings)
+            peaks.append(peak.peak_mb)
+            found.append(len(candidates.poses))
+        stage_result = {key: summarize([r[key] for r in runs]) for key in runs[0]}
+        stage_result["peak_rss_mb"] = max(peaks)
+        stage_result["candidates"] = found
+        result[stage] = stage_result
+    return result
+
+
+def _extrapolate(measured: dict, default: SamplerConfig, target: SamplerConfig) -> dict:
+    """Per-step costs of ``measured`` (a ``measure_inference`` result under ``default``)
+    times the step counts of ``target``: an estimate, not a measurement."""
+    result = {}
+    for stage, timings in measured.items():
+        estimate = {
+            "encode_scene": timings["encode_scene"]["median"],
+            "encode_grasp": timings["encode_grasp"]["median"],
+            "merge": timings["merge"]["median"],
+        }
+        for key, steps in STEP_KEYS.items():
+            per_step = timings[key]["median"] / max(getattr(default, steps), 1)
+            estimate[key] = per_step * getattr(target, steps)
+        estimate["total"] = sum(estimate.values())
+        result[stage] = {key: {"median": value} for key, value in estimate.items()}
+    return result
+
+
+def measure_schedules(
+    models: dict,
+    paper_models: dict,
+    default: SamplerConfig,
+    paper: SamplerConfig,
+    scene: PointCloud,
+    grasp: PointCloud,
+    config: BenchConfig,
+    default_result: dict,
+) -> dict:
+    """The paper's schedule (default model), and the paper's schedule at the paper's model
+    size, next to the default; ratios paper/default of the medians.
+
+    With ``config.paper_schedule == 'extrapolated'`` the paper model's encoders are
+    still measured (a few steps of sampling), the sampling is extrapolated per step.
+    """
+    out: dict = {"mode": config.paper_schedule, "configurations": {}}
+    configs = out["configurations"]
+    configs["default"] = {"model": "config/model.yaml", "schedule": "default"}
+    configs["default"]["result"] = default_result
+    if config.paper_schedule == "measured":
+        configs["paper_schedule"] = {
+            "model": "config/model.yaml",
+            "schedule": "paper",
+            "result": measure_inference(
+                EDFPolicy(models, paper), scene, grasp, config.paper_repeats, warmup=False
+            ),
+        }
+        configs["paper"] = {
+            "model": f"config/model.yaml with {config.paper_encoder_layers} encoder layers",
+            "schedule": "paper",
+            "result": measure_inference(
+                EDFPolicy(paper_models, paper), scene, grasp, config.paper_repeats
+            ),
+        }
+    else:
+        configs["paper_schedule"] = {
+            "model": "config/model.yaml",
+            "schedule": "paper (extrapolated from the default run's per-step costs)",
+            "result": _extrapolate(default_result, default, paper),
+        }
+        short = with_steps(default, **TINY_STEPS)
+        encoders = measure_inference(
+            EDFPolicy(paper_models, short), scene, grasp, config.paper_repeats
+        )
+        estimate = _extrapolate(default_result, default, paper)
+        for stage in STAGES:
+            for key in ("encode_scene", "encode_grasp"):
+                estimate[stage][key] = encoders[stage][key]
+            estimate[stage]["total"] = {
+                "median": sum(v["median"] for k, v in estimate[stage].items() if k != "total")
+            }
+        configs["paper"] = {
+            "model": f"config/model.yaml with {config.paper_encoder_layers} encoder layers",
+            "schedule": "paper (sampling extrapolated; encoders measured)",
+            "result": estimate,
+        }
+    for name in ("default", "paper"):
+        configs[name]["parameters"] = {
+            s: parameter_count((models if name == "default" else paper_models)[s]) for s in STAGES
+        }
+    base = default_result
+    out["ratios_to_default"] = {
+        name: {
+            stage: {
+                key: _ratio(configs[name]["result"][stage][key]["median"], base[stage][key])
+                for key in ("encode_scene", "encode_grasp", "mh", "langevin", "refine", "total")
+            }
+            for stage in STAGES
+        }
+        for name in ("paper_schedule", "paper")
+    }
+    return out
+
+
+def _ratio(value: float, base: dict) -> float | None:
+    return value / base["median"] if base["median"] > 1e-9 else None
+
+
+def measure_scaling(
+    policy: EDFPolicy,
+    raw_scene: PointCloud,
+    processor: CloudProcessor,
+    config: BenchConfig,
+    spacing_m: float,
+) -> dict:
+    """Pick inference (decode + crop + downsample + encode + sampling) and peak memory as
+    the raw scene grows, and as the number of pose samples grows; log-log slopes."""
+    codec = _codec()
+    steps = dataclasses.asdict(config.scaling_steps)
+    sampler = with_steps(policy.sampler, **steps)
+    short = EDFPolicy(policy.models, sampler)
+    base_scene = processor.scene(raw_scene)
+
+    def run(cloud_msg, cloud, chains):
+        policy_n = EDFPolicy(policy.models, with_steps(sampler, num_chains=chains))
+        with PeakMemory() as peak:
+            start = time.perf_counter()
+            decoded = codec[1](cloud_msg) if codec else cloud
+            processed = processor.scene(decoded)
+            t_perception = time.perf_counter() - start
+            candidates = policy_n.infer("pick", processed, None, seed=0)
+            total = time.perf_counter() - start
+        return t_perception, candidates.timings, total, peak, len(processed)
+
+    short.infer("pick", base_scene, None, seed=0)  # warm-up
+    by_size = []
+    for size in config.scene_sizes:
+        cloud = resample_surface(raw_scene, size, spacing_m, seed=size)
+        msg = codec[0](cloud) if codec else None
+        rows = [run(msg, cloud, sampler.num_chains) for _ in range(config.scaling_repeats)]
+        by_size.append(_scaling_row("raw_points", size, rows))
+    by_samples = []
+    base_msg = codec[0](raw_scene) if codec else None
+    for count in config.sample_counts:
+        rows = [run(base_msg, raw_scene, count) for _ in range(config.scaling_repeats)]
+        by_samples.append(_scaling_row("samples", count, rows))
+    return {
+        "stage": "pick",
+        "schedule": {**steps, "num_chains": sampler.num_chains, "base": "default"},
+        "scene_size": {
+            "rows": by_size,
+            "total": growth([r["raw_points"] for r in by_size], _medians(by_size, "total")),
+            "perception": growth(
+                [r["raw_points"] for r in by_size], _medians(by_size, "perception")
+            ),
+            "peak_rss": growth(
+                [r["raw_points"] for r in by_size], [r["peak_rss_mb"] for r in by_size]
+            ),
+        },
+        "samples": {
+            "rows": by_samples,
+            "total": growth([r["samples"] for r in by_samples], _medians(by_samples, "total")),
+            "sampling": growth(
+                [r["samples"] for r in by_samples], _medians(by_samples, "sampling")
+            ),
+            "peak_rss_delta": growth(
+                [r["samples"] for r in by_samples],
+                [max(r["peak_rss_delta_mb"], 1e-3) for r in by_samples],
+            ),
+        },
+    }
+
+
+def _medians(rows: list[dict], key: str) -> list[float]:
+    return [row[key]["median"] for row in rows]
+
+
+def _scaling_row(name: str, value: int, runs: list) -> dict:
+    return {
+        name: value,
+        "downsampled_points": runs[-1][4],
+        "perception": summarize([r[0] for r in runs]),
+        "encode_scene": summarize([r[1]["encode_scene"] for r in runs]),
+        "sampling": summarize(
+            [r[1]["mh"] + r[1]["langevin"] + r[1]["refine"] + r[1]["merge"] for r in runs]
+        ),
+        "total": summarize([r[2] for r in runs]),
+        "peak_rss_mb": max(r[3].peak_mb for r in runs),
+        "peak_rss_delta_mb": max(r[3].delta_mb for r in runs),
+    }
+
+
+def measure_training(task: str, config: BenchConfig, sim_profile: str = "default") -> dict:
+    """Seconds per training iteration at config/train.yaml (a few iterations on a few
+    scripted demos) and the time to a finished model, extrapolated to the configured
+    iteration count."""
+    from edf_ros.config import load_config
+    from edf_ros.model import EDFModel, load_model_config
+    from edf_ros.paths import config_path
+    from edf_ros.policy import load_sampler_config
+    from edf_ros.sim import SimConfig
+    from edf_ros.sim.demos import run_expert
+    from edf_ros.training import StageExample, TrainConfig, train_stage
+
+    sim = load_config(SimConfig, config_path("sim.yaml"), sim_profile)
+    start = time.perf_counter()
+    records, seed = [], 0
+    while len(records) < config.train_demos and seed < 3 * config.train_demos + 5:
+        record, _ = run_expert(task, "upright", seed, "rim", sim)
+        if record is not None:
+            records.append(record)
+        seed += 1
+    demo_seconds = time.perf_counter() - start
+    if not records:
+        return {"error": "the scripted expert produced no demonstration"}
+    out = {
+        "task": task,
+        "demos": len(records),
+        "demo_collection_s": demo_seconds,
+        "stages": {},
+    }
+    total_extrapolated = 0.0
+    for stage in STAGES:
+        train = load_config(TrainConfig, config_path("train.yaml"), stage)
+        short = dataclasses.replace(
+            train, iterations=config.train_iterations, checkpoint_every=config.train_iterations
+        )
+        examples = [
+            StageExample(r.scene_pick, r.pick_pose)
+            if stage == "pick"
+            else StageExample(r.scene_place, r.place_pose, r.grasp)
+            for r in records
+        ]
+        sampler = load_sampler_config(train.mcmc_sampler) if train.estimator == "mcmc" else None
+        torch.manual_seed(train.seed)
+        model = EDFModel(load_model_config(config_path("model.yaml"), stage))
+        with tempfile.TemporaryDirectory() as folder, PeakMemory() as peak:
+            log = train_stage(model, examples, short, Path(folder), stage, sampler, False)
+        seconds = [record["seconds"] for record in log[1:]]  # the first is the warm-up
+        per_iteration = summarize(seconds)
+        extrapolated = per_iteration["median"] * train.iterations
+        total_extrapolated += extrapolated
+        out["stages"][stage] = {
+            "estimator": train.estimator,
+            "demos_per_iteration": train.demos_per_iteration,
+            "iterations_timed": len(seconds),
+            "first_iteration_s": log[0]["seconds"],
+            "seconds_per_iteration": per_iteration,
+            "configured_iterations": train.iterations,
+            "finished_model_s_extrapolated": extrapolated,
+            "peak_rss_mb": peak.peak_mb,
+        }
+    out["finished_task_s_extrapolated"] = total_extrapolated
+    return out
