@@ -2,6 +2,7 @@
 # Radii are centimetres (the model works in cm); voxel sizes are metres.
 pick:
   mode: pick
+  temperature: 0.1      # energy = distance / 0.1: sharp from the start (see EDFConfig)
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
@@ -20,6 +21,7 @@ pick:
 
 place:
   mode: place
+  temperature: 0.1
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014

@@ -3,6 +3,7 @@
 # Radii are centimetres (the model works in cm); voxel sizes are metres.
 pick:
   mode: pick
+  temperature: 0.1
   descriptor_irreps: "74x0e"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
@@ -21,6 +22,7 @@ pick:
 
 place:
   mode: place
+  temperature: 0.1
   descriptor_irreps: "74x0e"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014

@@ -102,8 +102,14 @@ class EDFConfig:
     """The query field psi(x | O_grasp) evaluated at the query points (place only)."""
     num_query_points: int = 4
     """Query points (attention heads) inferred from the grasp cloud (place only)."""
+    temperature: float = 1.0
+    """The energy is the weighted descriptor distance divided by this, so exp(-energy) is
+    the model's density. Below 1 it sharpens the density from the first iteration: a small
+    descriptor difference already separates the demo from its neighbours."""
 
     def __post_init__(self) -> None:
+        if not self.temperature > 0:
+            raise ValueError(f"temperature must be > 0, got {self.temperature}")
         if self.mode not in QUERY_MODES:
             raise ValueError(f"mode must be one of {QUERY_MODES}, got {self.mode!r}")
         _irreps(self.descriptor_irreps, "descriptor_irreps")

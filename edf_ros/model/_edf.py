@@ -22,9 +22,10 @@ the descriptors (the reference's selection step passes no gradient to the
 point locations). A diffuse head can put its centroid off the surface; the
 energy then sees the vacuum there, which training penalises.
 
-Energy: E(T) = sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
+Energy: E(T) = (1 / tau) sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
 c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
-mean 1. D(R) is a polynomial in R (see :mod:`edf_ros.model._wigner`).
+mean 1, tau the configured temperature. D(R) is a polynomial in R (see
+:mod:`edf_ros.model._wigner`).
 
 Where the cost goes (the trade-off of this design). Per observation: the
 tensor-product encoder on the points (hundreds of ms for 3,000 points) and a
@@ -291,7 +292,7 @@ class EDFModel(nn.Module):
         phi = self.key_field(scene.key, posed.reshape(-1, 3)).reshape(batch, num_query, -1)
         target = rotate_irreps(self.irreps_descriptor, self.wigner(rotation), grasp.descriptors)
         per_query = ((phi - target).square() * self.channel_weights()).sum(-1)  # (B, K)
-        return per_query @ grasp.weights
+        return (per_query @ grasp.weights) / self.config.temperature
 
     def forward(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
         """Same as :meth:`energy`."""
