@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import torch
+
 from edf_ros.bench.config import BenchConfig, ScalingSteps
 from edf_ros.bench.core import (
     measure_inference,
@@ -97,9 +99,18 @@ def run_bench(
     report["observation"].update(
         {"scene_points_model": len(scene), "grasp_points_model": len(grasp)}
     )
-    models, source = models_for(task, seed=seed)
-    paper_models, _ = models_for(task, config.paper_encoder_layers, seed=seed)
-    for group in (models, paper_models):
+    (models, source) = _section(report, "build models", models_for, task, seed=seed)
+    paper_models = None
+    if config.paper_model:
+        paper_models, _ = _section(
+            report, "build paper-size models", models_for, task, config.paper_encoder_layers,
+            seed=seed,
+        )  # fmt: skip
+    else:
+        report["notes"].append(
+            "the paper's model size was not built (quick): no 'paper' configuration"
+        )
+    for group in (models, paper_models or {}):
         for model in group.values():
             model.to(device)
     report["models"] = source
@@ -121,8 +132,8 @@ def run_bench(
     if config.paper_schedule == "extrapolated":
         report["notes"].append(
             "paper schedule not run (quick): its sampling times are the default run's "
-            "per-step costs times the paper's step counts; the paper model's encoders are "
-            "measured"
+            "per-step costs times the paper's step counts"
+            + ("; the paper model's encoders are measured" if config.paper_model else "")
         )
     report["scaling"] = _section(
         report, "scaling", measure_scaling, policy, raw_scene, processor, config, spacing
@@ -165,7 +176,7 @@ def _ros(models, source, raw_scene, raw_grasp, config: BenchConfig, spacing: flo
         try:
             return measure_infer_node(
                 checkpoints, scene, raw_grasp, config.ros_calls, config.ros_sampler,
-                folder, domain,
+                folder, domain, torch.get_num_threads(),
             )  # fmt: skip
         except RuntimeError as error:
             return {"error": str(error)}

@@ -47,6 +47,9 @@ class BenchConfig:
     runs times the paper's step counts (quick runs; labelled as such in the report)."""
     paper_repeats: int = 2
     """Timed runs of each paper configuration when measured."""
+    paper_model: bool = True
+    """Build and time the paper's model size (its e3nn modules take tens of seconds to
+    build on 2 cores, so quick runs skip it)."""
     paper_encoder_layers: int = 6
     """Encoder layers of the paper's model size (Ryu et al. 2023: 6; config/model.yaml: 2)."""
     train_demos: int = 3

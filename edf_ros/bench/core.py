@@ -146,7 +146,7 @@ def _extrapolate(measured: dict, default: SamplerConfig, target: SamplerConfig) 
 
 def measure_schedules(
     models: dict,
-    paper_models: dict,
+    paper_models: dict | None,
     default: SamplerConfig,
     paper: SamplerConfig,
     scene: PointCloud,
@@ -164,27 +164,25 @@ def measure_schedules(
     configs = out["configurations"]
     configs["default"] = {"model": "config/model.yaml", "schedule": "default"}
     configs["default"]["result"] = default_result
-    if config.paper_schedule == "measured":
-        configs["paper_schedule"] = {
-            "model": "config/model.yaml",
-            "schedule": "paper",
-            "result": measure_inference(
-                EDFPolicy(models, paper), scene, grasp, config.paper_repeats, warmup=False
-            ),
-        }
-        configs["paper"] = {
-            "model": f"config/model.yaml with {config.paper_encoder_layers} encoder layers",
-            "schedule": "paper",
-            "result": measure_inference(
-                EDFPolicy(paper_models, paper), scene, grasp, config.paper_repeats
-            ),
-        }
+    paper_model = f"config/model.yaml with {config.paper_encoder_layers} encoder layers"
+    measured = config.paper_schedule == "measured"
+    if measured:
+        result = measure_inference(
+            EDFPolicy(models, paper), scene, grasp, config.paper_repeats, warmup=False
+        )
+        configs["paper_schedule"] = {"schedule": "paper", "result": result}
     else:
         configs["paper_schedule"] = {
-            "model": "config/model.yaml",
             "schedule": "paper (extrapolated from the default run's per-step costs)",
             "result": _extrapolate(default_result, default, paper),
         }
+    configs["paper_schedule"]["model"] = "config/model.yaml"
+    if paper_models is not None and measured:
+        result = measure_inference(
+            EDFPolicy(paper_models, paper), scene, grasp, config.paper_repeats
+        )
+        configs["paper"] = {"model": paper_model, "schedule": "paper", "result": result}
+    elif paper_models is not None:
         short = with_steps(default, **TINY_STEPS)
         encoders = measure_inference(
             EDFPolicy(paper_models, short), scene, grasp, config.paper_repeats
@@ -193,28 +191,29 @@ def measure_schedules(
         for stage in STAGES:
             for key in ("encode_scene", "encode_grasp"):
                 estimate[stage][key] = encoders[stage][key]
-            estimate[stage]["total"] = {
-                "median": sum(v["median"] for k, v in estimate[stage].items() if k != "total")
-            }
+            parts = [v["median"] for k, v in estimate[stage].items() if k != "total"]
+            estimate[stage]["total"] = {"median": sum(parts)}
         configs["paper"] = {
-            "model": f"config/model.yaml with {config.paper_encoder_layers} encoder layers",
+            "model": paper_model,
             "schedule": "paper (sampling extrapolated; encoders measured)",
             "result": estimate,
         }
-    for name in ("default", "paper"):
-        configs[name]["parameters"] = {
-            s: parameter_count((models if name == "default" else paper_models)[s]) for s in STAGES
-        }
-    base = default_result
+    configs["default"]["parameters"] = {s: parameter_count(models[s]) for s in STAGES}
+    if "paper" in configs:
+        configs["paper"]["parameters"] = {s: parameter_count(paper_models[s]) for s in STAGES}
+    keys = ("encode_scene", "encode_grasp", "mh", "langevin", "refine", "total")
     out["ratios_to_default"] = {
         name: {
             stage: {
-                key: _ratio(configs[name]["result"][stage][key]["median"], base[stage][key])
-                for key in ("encode_scene", "encode_grasp", "mh", "langevin", "refine", "total")
+                key: _ratio(
+                    configs[name]["result"][stage][key]["median"], default_result[stage][key]
+                )
+                for key in keys
             }
             for stage in STAGES
         }
-        for name in ("paper_schedule", "paper")
+        for name in configs
+        if name != "default"
     }
     return out
 

@@ -49,17 +49,29 @@ def simulated_observation(
 def resample_surface(cloud: PointCloud, num_points: int, spacing_m: float, seed: int = 0):
     """``cloud`` with exactly ``num_points`` points on the same surfaces.
 
-    Fewer points: a random subset. More: points drawn again, each moved uniformly within
-    its own ``spacing_m`` cell (the sim cloud's voxel), as a denser camera would see them.
+    Fewer points: a random subset. More: new points on segments between a point and one
+    of its nearest neighbours closer than ``3 * spacing_m`` (the sim cloud's voxel), so
+    they stay on the surface (a table stays a plane) as a denser camera would see it.
     """
+    from scipy.spatial import cKDTree
+
     rng = np.random.default_rng(seed)
     if num_points <= len(cloud):
         return cloud.subset(np.sort(rng.choice(len(cloud), num_points, replace=False)))
-    extra = rng.integers(0, len(cloud), num_points - len(cloud))
-    offsets = rng.uniform(-spacing_m / 2, spacing_m / 2, (len(extra), 3))
-    xyz = np.concatenate([cloud.xyz, cloud.xyz[extra] + offsets]).astype(np.float32)
-    rgb = np.concatenate([cloud.rgb, cloud.rgb[extra]]).astype(np.float32)
-    return PointCloud(xyz, rgb, cloud.frame_id)
+    _, neighbours = cKDTree(cloud.xyz).query(cloud.xyz, k=7, distance_upper_bound=3 * spacing_m)
+    neighbours = np.where(
+        neighbours[:, 1:] < len(cloud), neighbours[:, 1:], np.arange(len(cloud))[:, None]
+    )
+    source = rng.integers(0, len(cloud), num_points - len(cloud))
+    target = neighbours[source, rng.integers(0, neighbours.shape[1], len(source))]
+    t = rng.uniform(0, 1, (len(source), 1)).astype(np.float32)
+    xyz = cloud.xyz[source] + t * (cloud.xyz[target] - cloud.xyz[source])
+    rgb = np.where(t < 0.5, cloud.rgb[source], cloud.rgb[target])
+    return PointCloud(
+        np.concatenate([cloud.xyz, xyz]).astype(np.float32),
+        np.concatenate([cloud.rgb, rgb]).astype(np.float32),
+        cloud.frame_id,
+    )
 
 
 def paper_model_config(config: EDFConfig, encoder_layers: int) -> EDFConfig:

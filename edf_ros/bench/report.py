@@ -80,6 +80,14 @@ def write_markdown(report: dict, path: Path, plot_name: str | None) -> None:
         "",
         "Figures are medians with (min-max) over the repeats, after a warm-up.",
         "",
+        "Model construction (e3nn modules, once per process): "
+        + ", ".join(
+            f"{name} {seconds:.1f} s"
+            for name, seconds in report["section_seconds"].items()
+            if name.startswith("build")
+        )
+        + ".",
+        "",
     ]
     lines += _inference_table(report)
     lines += _schedule_table(report)

@@ -105,6 +105,7 @@ def measure_infer_node(
     sampler: str,
     work_dir: Path,
     domain_id: int,
+    torch_threads: int = 0,
     timeout_s: float = 300.0,
 ) -> dict:
     """Start a client, then infer_node; time the node until the client sees its service;
@@ -127,7 +128,8 @@ def measure_infer_node(
         node = _Child(
             [sys.executable, "-m", "edf_ros.ros.infer_node", "--ros-args", "--params-file",
              str(config_path("infer_node.yaml")), "-p", f"checkpoint_dir:={checkpoint_dir}",
-             "-p", f"sampling_file:={sampling_file}", "-p", f"sampler:={section}"],
+             "-p", f"sampling_file:={sampling_file}", "-p", f"sampler:={section}",
+             "-p", f"torch_threads:={torch_threads}"],
             env,
         )  # fmt: skip
         ready_log = node.wait_for("]: ready", 120) - node.started
@@ -166,6 +168,7 @@ def measure_infer_node(
         "peak_rss_mb": node.peak_rss_kib / 1024,
         "peak_rss_method": "VmHWM of /proc/<pid>/status, sampled every 50 ms until exit",
         "sampler": section,
+        "torch_threads": torch_threads,
         "request_scene_points": len(scene),
         "request_grasp_points": len(grasp),
         "domain_id": domain_id,

@@ -17,7 +17,11 @@ def parse_args(argv):
     parser.add_argument("--out", type=Path, default=Path("runs/bench"), help="report folder")
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     parser.add_argument(
-        "--threads", type=int, default=None, help="torch threads (default: torch's)"
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads (default: torch's; 1 with --quick, which must stay fast on a "
+        "shared CI machine, where 2 threads on 2 busy cores ran 3-10x slower than 1)",
     )
     parser.add_argument("--task", default="mug", help="scene, demos and shipped models")
     parser.add_argument("--config", type=Path, default=None, help="default: config/bench.yaml")
@@ -32,8 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     from edf_ros.bench import load_bench_config, run_bench, write_report
     from edf_ros.config import ConfigError
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    threads = args.threads or (1 if args.quick else None)
+    if threads:
+        torch.set_num_threads(threads)
     if args.device == "cuda" and not torch.cuda.is_available():
         print("edf bench: --device cuda, but torch sees no CUDA device", file=sys.stderr)
         return 2

@@ -28,9 +28,8 @@ def test_quick_bench_writes_json_markdown_and_plot(tmp_path):
         timings = report["inference"]["default"][stage]
         assert STAGE_KEYS <= set(timings)
         assert {"median", "min", "max", "q1", "q3", "n"} <= set(timings["total"])
-        for name in ("paper_schedule", "paper"):
-            assert report["schedules"]["ratios_to_default"][name][stage]["total"] > 0
-    assert {"default", "paper_schedule", "paper"} == set(report["schedules"]["configurations"])
+        assert report["schedules"]["ratios_to_default"]["paper_schedule"][stage]["total"] > 0
+    assert {"default", "paper_schedule"} <= set(report["schedules"]["configurations"])
     for axis, name in (("scene_size", "raw_points"), ("samples", "samples")):
         rows = report["scaling"][axis]["rows"]
         assert len(rows) >= 2 and all(name in r and r["peak_rss_mb"] > 0 for r in rows)
