@@ -172,7 +172,9 @@ def _ros(models, source, raw_scene, raw_grasp, config: BenchConfig, spacing: flo
             else checkpoint_folder({s: m.cpu() for s, m in models.items()}, folder / "models")
         )
         scene = resample_surface(raw_scene, config.ros_raw_points, spacing, seed=1)
-        domain = 100 + os.getpid() % 100
+        # A domain of the bench's own (1..101, the portable range), next to the caller's.
+        base = int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 101))
+        domain = 1 + (base + 37) % 101
         try:
             return measure_infer_node(
                 checkpoints, scene, raw_grasp, config.ros_calls, config.ros_sampler,

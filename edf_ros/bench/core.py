@@ -263,32 +263,25 @@ def measure_scaling(
     return {
         "stage": "pick",
         "schedule": {**steps, "num_chains": sampler.num_chains, "base": "default"},
-        "scene_size": {
-            "rows": by_size,
-            "total": growth([r["raw_points"] for r in by_size], _medians(by_size, "total")),
-            "perception": growth(
-                [r["raw_points"] for r in by_size], _medians(by_size, "perception")
-            ),
-            "peak_rss": growth(
-                [r["raw_points"] for r in by_size], [r["peak_rss_mb"] for r in by_size]
-            ),
-        },
-        "samples": {
-            "rows": by_samples,
-            "total": growth([r["samples"] for r in by_samples], _medians(by_samples, "total")),
-            "sampling": growth(
-                [r["samples"] for r in by_samples], _medians(by_samples, "sampling")
-            ),
-            "peak_rss_delta": growth(
-                [r["samples"] for r in by_samples],
-                [max(r["peak_rss_delta_mb"], 1e-3) for r in by_samples],
-            ),
-        },
+        "scene_size": {"rows": by_size, **_fits(by_size, "raw_points", FITS["scene_size"])},
+        "samples": {"rows": by_samples, **_fits(by_samples, "samples", FITS["samples"])},
     }
 
 
-def _medians(rows: list[dict], key: str) -> list[float]:
-    return [row[key]["median"] for row in rows]
+FITS = {
+    "scene_size": {"total": "total", "perception": "perception", "peak_rss": "peak_rss_mb"},
+    "samples": {"total": "total", "sampling": "sampling", "peak_rss_delta": "peak_rss_delta_mb"},
+}
+"""Log-log fits of each scaling axis: fit name -> row key (a summary or a number)."""
+
+
+def _fits(rows: list[dict], x_key: str, fits: dict[str, str]) -> dict:
+    def value(row, key):
+        item = row[key]
+        return item["median"] if isinstance(item, dict) else max(item, 1e-3)
+
+    x = [row[x_key] for row in rows]
+    return {name: growth(x, [value(r, key) for r in rows]) for name, key in fits.items()}
 
 
 def _scaling_row(name: str, value: int, runs: list) -> dict:

@@ -7,22 +7,22 @@ from pathlib import Path
 __all__ = ["write_markdown", "write_plot"]
 
 
-def _ms(summary: dict | None) -> str:
+def _fmt(summary: dict | None, scale: float, digits: int) -> str:
+    """``median (min-max)`` of a summary, times ``scale``; '-' when absent."""
     if not summary:
         return "-"
-    text = f"{1000 * summary['median']:.1f}"
+    text = f"{scale * summary['median']:.{digits}f}"
     if "min" in summary and summary.get("n", 1) > 1:
-        text += f" ({1000 * summary['min']:.1f}-{1000 * summary['max']:.1f})"
+        text += f" ({scale * summary['min']:.{digits}f}-{scale * summary['max']:.{digits}f})"
     return text
+
+
+def _ms(summary: dict | None) -> str:
+    return _fmt(summary, 1000.0, 1)
 
 
 def _s(summary: dict | None) -> str:
-    if not summary:
-        return "-"
-    text = f"{summary['median']:.2f}"
-    if "min" in summary and summary.get("n", 1) > 1:
-        text += f" ({summary['min']:.2f}-{summary['max']:.2f})"
-    return text
+    return _fmt(summary, 1.0, 2)
 
 
 def write_plot(report: dict, path: Path) -> None:

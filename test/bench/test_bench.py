@@ -1,10 +1,10 @@
 """``edf bench --quick`` produces a well-formed report (no timing assertions)."""
 
 import json
+import subprocess
+import sys
 
 import pytest
-
-from edf_ros.cli import bench
 
 pytestmark = pytest.mark.slow
 
@@ -17,7 +17,15 @@ STAGE_KEYS = {"encode_scene", "encode_grasp", "mh", "langevin", "refine", "merge
 
 
 def test_quick_bench_writes_json_markdown_and_plot(tmp_path):
-    assert bench.main(["--quick", "--out", str(tmp_path)]) == 0
+    # A process of its own: the bench sets torch's thread count and starts ROS children.
+    command = "import sys; from edf_ros.cli import main; sys.exit(main(sys.argv[1:]))"
+    run = subprocess.run(
+        [sys.executable, "-c", command, "bench", "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
     report = json.loads((tmp_path / "bench.json").read_text())
     assert TOP_KEYS <= set(report)
     assert report["mode"] == "quick"
