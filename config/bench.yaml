@@ -18,17 +18,17 @@ quick:
   ros_sampler: tiny             # the overhead does not depend on the schedule
 
 full:
-  repeats: 3
+  repeats: 5
   perception_repeats: 15
   scene_sizes: [5000, 20000, 100000, 500000]
   sample_counts: [100, 1000, 10000]
   scaling_repeats: 2
-  scaling_steps: {mh_steps: 20, langevin_steps: 10, refine_steps: 6}
+  scaling_steps: {mh_steps: 100, langevin_steps: 50, refine_steps: 30}  # = default
   paper_schedule: measured
-  paper_repeats: 1
+  paper_repeats: 2
   paper_model: true
   train_demos: 3
   train_iterations: 4
-  ros_calls: 3
+  ros_calls: 5
   ros_raw_points: 20000
   ros_sampler: default

@@ -138,10 +138,17 @@ def run_bench(
     report["scaling"] = _section(
         report, "scaling", measure_scaling, policy, raw_scene, processor, config, spacing
     )
+    steps = config.scaling_steps
+    if (steps.mh_steps, steps.langevin_steps, steps.refine_steps) != (
+        default.mh_steps, default.langevin_steps, default.refine_steps,
+    ):  # fmt: skip
+        report["notes"].append(
+            "scaling runs use a shortened default schedule (see scaling.schedule) to fit "
+            "the time budget"
+        )
     report["notes"].append(
-        "scaling runs use a shortened default schedule (see scaling.schedule) so that 10k "
-        "samples fit the time budget; a raw scene resampled on the same surfaces keeps about "
-        "the same number of points after the 1.7 cm voxels"
+        "a raw scene resampled on the same surfaces keeps about the same number of points "
+        "after the 1.7 cm voxels: raw size mostly costs decode + crop + downsample"
     )
     report["training"] = _section(report, "training", measure_training, task, config)
     report["notes"].append(
