@@ -88,6 +88,13 @@ def run_bench(
         "section_seconds": {},
         "notes": [],
     }
+    cores = report["machine"]["affinity_cores"] or report["machine"]["logical_cores"] or 1
+    if report["load_average"]["start"][0] > cores and torch.get_num_threads() > 1:
+        report["notes"].append(
+            f"load {report['load_average']['start'][0]} above {cores} cores with "
+            f"{torch.get_num_threads()} torch threads: on this shared 2-core machine such "
+            "runs were 3-10x slower than --threads 1 (threads wait on each other)"
+        )
     start = time.perf_counter()
     raw_scene, raw_grasp, about = _section(
         report, "simulated scene", simulated_observation, task, seed
