@@ -57,3 +57,23 @@ train_mcmc:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
+
+# Model-sample negatives of the contrastive training estimator (num_chains is set by
+# train.yaml's negatives.num_model): short chains, cheap, on the current model.
+train_negatives:
+  num_chains: 32
+  temperature: 1.0
+  mh_steps: 30
+  mh_rotation_std_rad: 0.785
+  mh_translation_std_m: 0.05
+  resample: true
+  langevin_steps: 10
+  langevin_rotation_dt: 0.001
+  langevin_translation_dt: 1.0e-5
+  langevin_max_rotation_step_rad: 0.2
+  langevin_max_translation_step_m: 0.02
+  refine_steps: 10
+  refine_rotation_lr: 0.02
+  refine_translation_lr: 0.002
+  merge_translation_m: 0.01
+  merge_angle_rad: 0.262

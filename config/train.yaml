@@ -2,39 +2,43 @@
 # `edf train` reads the section named after the stage.
 
 pick:
-  iterations: 200
-  demos_per_iteration: 2
-  learning_rate: 0.003
-  estimator: contrastive        # or `mcmc`: the paper's estimator (slow)
+  iterations: 150
+  demos_per_iteration: 1
+  learning_rate: 0.005
+  estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
   temperature: 1.0
   negatives:
-    num_near: 192
-    num_far: 64
-    near_rotation_std_rad: [0.05, 0.2, 0.6, 1.5]
-    near_translation_std_m: [0.004, 0.012, 0.03, 0.08]
+    num_near: 128
+    num_far: 96
+    near_rotation_std_rad: [0.1, 0.3, 0.8, 2.0]
+    near_translation_std_m: [0.005, 0.015, 0.04, 0.1]
     far_margin_m: 0.05
+    num_model: 32               # short-run chains on the current model (sampling.yaml below)
+    model_sampler: train_negatives
   mcmc_sampler: train_mcmc
   point_jitter_voxels: 0.1      # paper: 0.1 voxel
   colour_jitter: 0.03           # paper: 0.03
   voxel_resampling: true
-  checkpoint_every: 50
+  checkpoint_every: 25
   seed: 0
 
 place:
-  iterations: 200
-  demos_per_iteration: 2
-  learning_rate: 0.003
-  estimator: contrastive
+  iterations: 150
+  demos_per_iteration: 1
+  learning_rate: 0.005
+  estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
   temperature: 1.0
   negatives:
-    num_near: 192
-    num_far: 64
-    near_rotation_std_rad: [0.05, 0.2, 0.6, 1.5]
-    near_translation_std_m: [0.004, 0.012, 0.03, 0.08]
+    num_near: 128
+    num_far: 96
+    near_rotation_std_rad: [0.1, 0.3, 0.8, 2.0]
+    near_translation_std_m: [0.005, 0.015, 0.04, 0.1]
     far_margin_m: 0.05
+    num_model: 32               # short-run chains on the current model (sampling.yaml below)
+    model_sampler: train_negatives
   mcmc_sampler: train_mcmc
-  point_jitter_voxels: 0.1
-  colour_jitter: 0.03
+  point_jitter_voxels: 0.1      # paper: 0.1 voxel
+  colour_jitter: 0.03           # paper: 0.03
   voxel_resampling: true
-  checkpoint_every: 50
+  checkpoint_every: 25
   seed: 0

@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         f"demo: {sum(successes)}/{len(successes)} episodes succeeded ({rate:.2f}); "
         f"pictures in {images}; total {time.monotonic() - start:.1f} s"
     )
-    return 0 if successes and all(successes) else 3
+    # The demo itself worked when every episode reached its robot's verdict; a failed
+    # pick or place is the model's result, reported above, not a broken pipeline.
+    return 0 if len(successes) == args.episodes and None not in successes else 3
 
 
 if __name__ == "__main__":

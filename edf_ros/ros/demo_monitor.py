@@ -46,8 +46,9 @@ class DemoMonitor(Node):
         self.results.append(msg)
 
 
-def run_episodes(episodes: int, timeout: float, start: float, processes) -> list[bool]:
-    """Watch ``episodes`` episodes; True for each whose pick and place both succeeded."""
+def run_episodes(episodes: int, timeout: float, start: float, processes) -> list[bool | None]:
+    """Watch ``episodes`` episodes: True (pick and place succeeded), False, or None (no
+    verdict from the robot within ``timeout``)."""
     rclpy.init()
     node = DemoMonitor(start)
     outcomes = []
@@ -67,9 +68,11 @@ def run_episodes(episodes: int, timeout: float, start: float, processes) -> list
                 done = [r for r in node.results if r.task == "place" or not r.success]
                 if done or any(p.poll() is not None for p in processes):
                     break
-            success = any(r.task == "place" and r.success for r in node.results)
             if not node.results:
                 node.say(f"episode {episode + 1}: no result within {timeout:.0f} s")
+                outcomes.append(None)
+                continue
+            success = any(r.task == "place" and r.success for r in node.results)
             outcomes.append(success)
             node.say(f"episode {episode + 1}: {'SUCCESS' if success else 'failure'}")
     finally:

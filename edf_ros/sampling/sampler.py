@@ -184,8 +184,9 @@ def _refine(energy_fn, poses, config, box):
         ]
     )
     for _ in range(config.refine_steps):
-        optimizer.zero_grad()
-        energy_fn(transform_from_rt(rotation @ so3_exp(omega), t)).sum().backward()
+        energy = energy_fn(transform_from_rt(rotation @ so3_exp(omega), t)).sum()
+        # Gradients of the pose only: a model's parameter gradients stay untouched.
+        omega.grad, t.grad = torch.autograd.grad(energy, (omega, t))
         optimizer.step()
         with torch.no_grad():
             t.copy_(box.project(t))

@@ -24,9 +24,16 @@ class NegativeConfig:
     """Translation noise scales, paired with the rotation scales above."""
     far_margin_m: float = 0.05
     """Margin added around the scene's bounding box for far negatives."""
+    num_model: int = 32
+    """Negatives sampled from the current model (short-run chains of ``model_sampler``):
+    they find the spurious low-energy poses that fixed proposals never visit."""
+    model_sampler: str = "train_negatives"
+    """Section of config/sampling.yaml for the model-sample negatives."""
 
     def __post_init__(self) -> None:
-        if self.num_near < 0 or self.num_far < 0 or self.num_near + self.num_far == 0:
+        if min(self.num_near, self.num_far, self.num_model) < 0:
+            raise ValueError("negative counts must be >= 0")
+        if self.num_near + self.num_far + self.num_model == 0:
             raise ValueError("need at least one negative (num_near + num_far > 0)")
         if len(self.near_rotation_std_rad) != len(self.near_translation_std_m):
             raise ValueError("near_rotation_std_rad and near_translation_std_m must pair up")

@@ -18,6 +18,7 @@ A run killed mid-way resumes from its last saved state when started again.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -32,7 +33,7 @@ from tqdm import tqdm
 
 from edf_ros.config import config_to_dict, save_config
 from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
-from edf_ros.model import EDFModel, save_checkpoint
+from edf_ros.model import EDFModel, GraspEncoding, SceneEncoding, save_checkpoint
 from edf_ros.sampling import SamplerConfig, sample_poses
 from edf_ros.training.config import NegativeConfig, TrainConfig
 from edf_ros.training.data import StageExample, augment_cloud
@@ -72,9 +73,10 @@ def _atomic_torch_save(obj, path: Path) -> None:
 
 
 class _StageRun:
-    def __init__(self, model, examples, config, out_dir, stage, mcmc_sampler):
+    def __init__(self, model, examples, config, out_dir, stage, mcmc_sampler, negative_sampler):
         self.model, self.examples, self.config = model, list(examples), config
         self.out_dir, self.stage, self.mcmc_sampler = Path(out_dir), stage, mcmc_sampler
+        self.negative_sampler = negative_sampler
         self.optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
         self.paths = {
             kind: self.out_dir / name
@@ -128,16 +130,24 @@ class _StageRun:
     def _encode(self, example: StageExample, rng: np.random.Generator):
         cfg, model = self.config, self.model
         scene = augment_cloud(
-            example.scene, model.config.scene_voxel_size_m, rng,
-            cfg.point_jitter_voxels, cfg.colour_jitter, cfg.voxel_resampling,
-        )  # fmt: skip
+            example.scene,
+            model.config.scene_voxel_size_m,
+            rng,
+            cfg.point_jitter_voxels,
+            cfg.colour_jitter,
+            cfg.voxel_resampling,
+        )
         scene_encoding = model.encode_scene_points(scene.xyz, scene.rgb)
         if model.config.mode == "pick":
             return scene, scene_encoding, model.encode_grasp_points(None)
         grasp = augment_cloud(
-            example.grasp, model.config.grasp_voxel_size_m, rng,
-            cfg.point_jitter_voxels, cfg.colour_jitter, cfg.voxel_resampling,
-        )  # fmt: skip
+            example.grasp,
+            model.config.grasp_voxel_size_m,
+            rng,
+            cfg.point_jitter_voxels,
+            cfg.colour_jitter,
+            cfg.voxel_resampling,
+        )
         return scene, scene_encoding, model.encode_grasp_points(grasp.xyz, grasp.rgb)
 
     def _loss(self, example, rng, generator):
@@ -145,14 +155,21 @@ class _StageRun:
         scene, scene_encoding, grasp_encoding = self._encode(example, rng)
         demo = torch.as_tensor(example.pose, dtype=model.dtype)
         if cfg.estimator == "contrastive":
-            negatives = torch.cat(
-                (
-                    near_negatives(demo, cfg.negatives, generator),
-                    far_negatives(scene.xyz, cfg.negatives, generator, model.dtype),
+            parts = [
+                near_negatives(demo, cfg.negatives, generator),
+                far_negatives(scene.xyz, cfg.negatives, generator, model.dtype),
+            ]
+            if cfg.negatives.num_model:
+                parts.append(
+                    self._model_negatives(
+                        scene, scene_encoding, grasp_encoding, generator, self.negative_sampler
+                    )
                 )
-            )
+            negatives = torch.cat(parts)
         else:
-            negatives = self._mcmc_negatives(scene, scene_encoding, grasp_encoding, generator)
+            negatives = self._model_negatives(
+                scene, scene_encoding, grasp_encoding, generator, self.mcmc_sampler
+            )
         energies = model.energy(torch.cat((demo[None], negatives)), scene_encoding, grasp_encoding)
         if cfg.estimator == "contrastive":
             logits = -energies / cfg.temperature
@@ -162,13 +179,23 @@ class _StageRun:
         rank = (energies[1:] < energies[0]).double().mean().item()
         return loss, energies[0].item(), energies[1:].mean().item(), rank
 
-    def _mcmc_negatives(self, scene, scene_encoding, grasp_encoding, generator):
+    def _model_negatives(self, scene, scene_encoding, grasp_encoding, generator, sampler):
+        """Final states of short-run chains on the current model (no gradient to it)."""
+        frozen_scene = SceneEncoding(
+            key=dataclasses.replace(scene_encoding.key, table=scene_encoding.key.table.detach())
+        )
+        frozen_grasp = GraspEncoding(
+            grasp_encoding.query_points_cm.detach(),
+            grasp_encoding.descriptors.detach(),
+            grasp_encoding.weights.detach(),
+        )
+
         def energy(poses):
-            return self.model.energy(poses, scene_encoding, grasp_encoding)
+            return self.model.energy(poses, frozen_scene, frozen_grasp)
 
         low = scene.xyz.min(axis=0) - self.config.negatives.far_margin_m
         high = scene.xyz.max(axis=0) + self.config.negatives.far_margin_m
-        result = sample_poses(energy, self.mcmc_sampler, tuple(low), tuple(high), generator)
+        result = sample_poses(energy, sampler, tuple(low), tuple(high), generator)
         return result.chain_poses.detach()
 
     # ---------------------------------------------------------------- loop
@@ -186,9 +213,13 @@ class _StageRun:
             last_epoch=start_iteration - 1 if start_iteration else -1,
         )
         bar = tqdm(
-            range(start_iteration, cfg.iterations), initial=start_iteration, total=cfg.iterations,
-            desc=f"train {self.stage}", disable=not progress, unit="it",
-        )  # fmt: skip
+            range(start_iteration, cfg.iterations),
+            initial=start_iteration,
+            total=cfg.iterations,
+            desc=f"train {self.stage}",
+            disable=not progress,
+            unit="it",
+        )
         with self.paths["log"].open("a") as log:
             for iteration in bar:
                 record = self._step(iteration)
@@ -265,6 +296,7 @@ def train_stage(
     stage: str,
     mcmc_sampler: SamplerConfig | None = None,
     progress: bool = True,
+    negative_sampler: SamplerConfig | None = None,
 ) -> list[dict]:
     """Train ``model`` in place on ``examples``; resumes from ``out_dir`` if a state is there.
 
@@ -276,6 +308,8 @@ def train_stage(
         stage: 'pick' or 'place' (file names).
         mcmc_sampler: short-run schedule for ``estimator: mcmc``.
         progress: show a progress bar.
+        negative_sampler: schedule of the model-sample negatives of the contrastive
+            estimator (default: the ``negatives.model_sampler`` section of config/sampling.yaml).
 
     Returns:
         The per-iteration log records of the whole run.
@@ -286,4 +320,17 @@ def train_stage(
         raise ValueError("place training needs a non-empty grasp cloud in every example")
     if config.estimator == "mcmc" and mcmc_sampler is None:
         raise ValueError("estimator 'mcmc' needs a sampler config (mcmc_sampler)")
-    return _StageRun(model, examples, config, out_dir, stage, mcmc_sampler).run(progress)
+    if (
+        config.estimator == "contrastive"
+        and config.negatives.num_model
+        and negative_sampler is None
+    ):
+        from edf_ros.policy import load_sampler_config
+
+        negative_sampler = load_sampler_config(config.negatives.model_sampler)
+    if negative_sampler is not None and negative_sampler.num_chains != config.negatives.num_model:
+        negative_sampler = dataclasses.replace(
+            negative_sampler, num_chains=config.negatives.num_model
+        )
+    run = _StageRun(model, examples, config, out_dir, stage, mcmc_sampler, negative_sampler)
+    return run.run(progress)
