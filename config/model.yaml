@@ -22,10 +22,11 @@ pick:
 place:
   mode: place
   temperature: 0.1
+  query_attention_scale: 10.0   # heads start on distinct grasp points (see EDFConfig)
+  num_query_points: 8
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
-  num_query_points: 4
   scene_encoder:
     irreps_hidden: "10x0e+10x1o+5x2e+3x3o"
     lmax: 3

@@ -102,12 +102,20 @@ class EDFConfig:
     """The query field psi(x | O_grasp) evaluated at the query points (place only)."""
     num_query_points: int = 4
     """Query points (attention heads) inferred from the grasp cloud (place only)."""
+    query_attention_scale: float = 1.0
+    """Place: the heads' point scores are multiplied by this before their softmax. Larger
+    values start the heads on distinct grasp points instead of all at the centroid, which
+    may sit in free space where the key field is the vacuum and gives no gradient."""
     temperature: float = 1.0
     """The energy is the weighted descriptor distance divided by this, so exp(-energy) is
     the model's density. Below 1 it sharpens the density from the first iteration: a small
     descriptor difference already separates the demo from its neighbours."""
 
     def __post_init__(self) -> None:
+        if not self.query_attention_scale > 0:
+            raise ValueError(
+                f"query_attention_scale must be > 0, got {self.query_attention_scale}"
+            )
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         if self.mode not in QUERY_MODES:

@@ -234,7 +234,8 @@ class EDFModel(nn.Module):
             features[:, field_dim : field_dim + heads],
             features[:, field_dim + heads :],
         )
-        attention = torch.softmax(scores, dim=0)  # (N, K), invariant
+        # (N, K), invariant
+        attention = torch.softmax(scores * self.config.query_attention_scale, dim=0)
         query_points = attention.T @ points_cm  # (K, 3), equivariant
         encoded = self.query_field.split(points_cm, features[:, :field_dim])
         descriptors = self.query_field(encoded, query_points)
