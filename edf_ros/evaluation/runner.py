@@ -1,7 +1,8 @@
 """The evaluation runner: where the policy meets the simulator.
 
-One trial is the paper's protocol: observe the scene, sample a pick with the
-policy, execute it; observe the grasp cloud actually held and the scene, sample
+One trial is the paper's protocol: observe the scene, sample ranked picks with
+the policy, execute the best one the planner accepts (valid, reachable,
+collision-free pre-grasp); observe the grasp cloud actually held and the scene, sample
 a place, execute it. Trials run in worker processes (one pybullet client and
 one single-threaded torch each), so both cores are used.
 """
@@ -52,7 +53,7 @@ def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, imag
         try:
             candidates = policy.infer("pick", episode.observe_scene(), seed=seed + 1)
             pick_time = candidates.timings["total"]
-            pick_pose = candidates.poses[0]
+            pick_pose = first_feasible(candidates.poses, episode.pick_precheck)
             pick = episode.execute_pick(pick_pose)
             pick_success, pick_reason = pick.success, pick.reason
         except PolicyError as error:
@@ -62,7 +63,7 @@ def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, imag
                 grasp = episode.observe_grasp()
                 candidates = policy.infer("place", episode.observe_scene(), grasp, seed=seed + 2)
                 place_time = candidates.timings["total"]
-                place_pose = candidates.poses[0]
+                place_pose = first_feasible(candidates.poses, episode.place_precheck)
                 place = episode.execute_place(place_pose)
                 place_success, place_reason = place.success, place.reason
             except PolicyError as error:
@@ -86,6 +87,15 @@ def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, imag
         None if pick_pose is None else np.asarray(pick_pose).tolist(),
         None if place_pose is None else np.asarray(place_pose).tolist(),
     )
+
+
+def first_feasible(poses: np.ndarray, precheck) -> np.ndarray:
+    """The best-ranked pose the robot's planner accepts (``precheck`` returns ''), as in the
+    paper ("the lowest-energy feasible pose"); the best pose if none is accepted."""
+    for pose in poses:
+        if not precheck(pose):
+            return pose
+    return poses[0]
 
 
 def save_trial_image(episode, path, title: str) -> None:

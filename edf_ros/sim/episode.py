@@ -251,24 +251,58 @@ class Episode:
         self.world.client.performCollisionDetection()
         return self.world.penetrations(self.gripper.body, margin_m=0.01)
 
-    def _pick(self, T) -> StageResult:
-        if self.pick_result is not None:
-            return StageResult(False, "pick already executed in this episode")
+    def pick_precheck(self, T_world_gripper: np.ndarray) -> str:
+        """Why a pick would be refused before any motion, or '' if it would start.
+
+        The checks a motion planner makes on a candidate: a valid pose, inside the
+        reach box, a collision-free pre-grasp pose. Nothing moves (the gripper is put
+        back), so a caller can walk a ranked list and execute the first that passes.
+        """
+        saved = self.gripper.pose()
+        try:
+            return self._pick_precheck(T_world_gripper)
+        finally:
+            self.gripper.teleport(saved)
+
+    def place_precheck(self, T_world_gripper: np.ndarray) -> str:
+        """Why a place would be refused before any motion (invalid or unreachable), or ''."""
+        why = _check_pose(T_world_gripper)
+        if why:
+            return f"invalid place pose: {why}"
+        T = np.asarray(T_world_gripper, dtype=np.float64)
+        pre = _translate(
+            T, self.task.preplace_offset(self.world, self.config.execution.preplace_offset_m)
+        )
+        if not self._reachable(T) or not self._reachable(pre):
+            return "unreachable: place pose outside the gripper's reach box"
+        return ""
+
+    def _pick_precheck(self, T) -> str:
+        """As :meth:`pick_precheck`, but leaves the open gripper at the pre-grasp pose."""
         why = _check_pose(T)
         if why:
-            return StageResult(False, f"invalid pick pose: {why}")
+            return f"invalid pick pose: {why}"
         T = np.asarray(T, dtype=np.float64)
-        ex = self.config.execution
         pre = T.copy()
-        pre[:3, 3] -= ex.pregrasp_offset_m * T[:3, 2]
+        pre[:3, 3] -= self.config.execution.pregrasp_offset_m * T[:3, 2]
         if not self._reachable(T) or not self._reachable(pre):
-            return StageResult(False, "unreachable: pick pose outside the gripper's reach box")
-        start_z = self.world.object_pose(TARGET)[2, 3]
+            return "unreachable: pick pose outside the gripper's reach box"
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.gripper.teleport(pre)
         hits = {n: d for n, d in self._clearances().items() if d < 0}
         if hits:
-            return StageResult(False, f"pre-grasp pose collides with {', '.join(sorted(hits))}")
+            return f"pre-grasp pose collides with {', '.join(sorted(hits))}"
+        return ""
+
+    def _pick(self, T) -> StageResult:
+        if self.pick_result is not None:
+            return StageResult(False, "pick already executed in this episode")
+        start_z = self.world.object_pose(TARGET)[2, 3]
+        why = self._pick_precheck(T)
+        if why:
+            return StageResult(False, why)
+        T = np.asarray(T, dtype=np.float64)
+        ex = self.config.execution
         failure = self._move(T, allowed={TARGET})
         if failure is not None:
             return failure
@@ -301,14 +335,12 @@ class Episode:
         return StageResult(True)
 
     def _place(self, T) -> StageResult:
-        why = _check_pose(T)
+        why = self.place_precheck(T)
         if why:
-            return StageResult(False, f"invalid place pose: {why}")
+            return StageResult(False, why)
         T = np.asarray(T, dtype=np.float64)
         ex = self.config.execution
         pre = _translate(T, self.task.preplace_offset(self.world, ex.preplace_offset_m))
-        if not self._reachable(T) or not self._reachable(pre):
-            return StageResult(False, "unreachable: place pose outside the gripper's reach box")
         above = pre.copy()
         above[2, 3] = max(pre[2, 3], self.config.execution.observe_height_m - 0.2)
         for goal in (above, pre, T):
