@@ -22,8 +22,8 @@ pick:
 place:
   mode: place
   temperature: 0.1
-  query_attention_scale: 10.0   # heads start on distinct grasp points (see EDFConfig)
-  num_query_points: 8
+  query_selection: farthest_points   # spread over the grasp cloud (see EDFConfig)
+  num_query_points: 24
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014

@@ -25,7 +25,7 @@ pick:
 place:
   iterations: 150
   demos_per_iteration: 1
-  learning_rate: 0.001   # 0.005 made the place loss spike and stall in our runs
+  learning_rate: 0.005
   estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
   temperature: 1.0
   negatives:

@@ -102,6 +102,12 @@ class EDFConfig:
     """The query field psi(x | O_grasp) evaluated at the query points (place only)."""
     num_query_points: int = 4
     """Query points (attention heads) inferred from the grasp cloud (place only)."""
+    query_selection: str = "attention"
+    """Place: how query points come from the grasp cloud. "attention": one softmax-weighted
+    centroid per head; "farthest_points": ``num_query_points`` grasp points spread by
+    farthest-point sampling, weighted by a learned per-point score. Attention heads start
+    near the gripper and get no gradient from far scene parts (a mug's handle is 10 cm from
+    the fingers), so they can miss the contact that matters; spread points cover it."""
     query_attention_scale: float = 1.0
     """Place: the heads' point scores are multiplied by this before their softmax. Larger
     values start the heads on distinct grasp points instead of all at the centroid, which
@@ -112,6 +118,11 @@ class EDFConfig:
     descriptor difference already separates the demo from its neighbours."""
 
     def __post_init__(self) -> None:
+        if self.query_selection not in ("attention", "farthest_points"):
+            raise ValueError(
+                "query_selection must be 'attention' or 'farthest_points', "
+                f"got {self.query_selection!r}"
+            )
         if not self.query_attention_scale > 0:
             raise ValueError(
                 f"query_attention_scale must be > 0, got {self.query_attention_scale}"

@@ -121,6 +121,22 @@ def _field(config: FieldConfig, irreps: o3.Irreps) -> DescriptorField:
     )
 
 
+def farthest_point_indices(points: Tensor, count: int) -> Tensor:
+    """``count`` indices of ``points (N, 3)`` spread by farthest-point sampling.
+
+    Starts from the point nearest the centroid and uses distances only, so the
+    selection is the same after any rigid motion of the cloud (equivariant).
+    """
+    count = min(count, points.shape[0])
+    chosen = torch.empty(count, dtype=torch.long, device=points.device)
+    chosen[0] = (points - points.mean(0)).norm(dim=1).argmin()
+    distance = (points - points[chosen[0]]).norm(dim=1)
+    for i in range(1, count):
+        chosen[i] = distance.argmax()
+        distance = torch.minimum(distance, (points - points[chosen[i]]).norm(dim=1))
+    return chosen
+
+
 class EDFModel(nn.Module):
     """Bi-equivariant EDF energy model (pick or place, by ``config.mode``).
 
@@ -234,12 +250,17 @@ class EDFModel(nn.Module):
             features[:, field_dim : field_dim + heads],
             features[:, field_dim + heads :],
         )
-        # (N, K), invariant
-        attention = torch.softmax(scores * self.config.query_attention_scale, dim=0)
-        query_points = attention.T @ points_cm  # (K, 3), equivariant
         encoded = self.query_field.split(points_cm, features[:, :field_dim])
+        if self.config.query_selection == "farthest_points":
+            index = farthest_point_indices(points_cm.detach(), heads)
+            query_points = points_cm[index]
+            weights = torch.softmax(scores[index, 0], dim=0)
+        else:
+            # (N, K), invariant
+            attention = torch.softmax(scores * self.config.query_attention_scale, dim=0)
+            query_points = attention.T @ points_cm  # (K, 3), equivariant
+            weights = torch.softmax((attention * logits).sum(0), dim=0)
         descriptors = self.query_field(encoded, query_points)
-        weights = torch.softmax((attention * logits).sum(0), dim=0)
         return GraspEncoding(query_points, descriptors, weights)
 
     def encode_grasp(self, cloud: PointCloud | None = None) -> GraspEncoding:

@@ -88,6 +88,11 @@ def place_model() -> EDFModel:
 
 
 @pytest.fixture(scope="module")
+def place_fps_model() -> EDFModel:
+    return make_model(small_config("place", query_selection="farthest_points", num_query_points=5))
+
+
+@pytest.fixture(scope="module")
 def type0_model() -> EDFModel:
     return make_model(small_config("place", descriptor="8x0e"))
 
@@ -173,7 +178,7 @@ def test_encoder_is_rotation_equivariant(place_model):
 # ---------------------------------------------------------------- equivariance
 
 
-@pytest.mark.parametrize("name", ["pick_model", "place_model", "type0_model"])
+@pytest.mark.parametrize("name", ["pick_model", "place_model", "place_fps_model", "type0_model"])
 def test_left_equivariance(name, request):
     model = request.getfixturevalue(name)
     scene, grasp, poses, delta = clouds()
@@ -183,7 +188,7 @@ def test_left_equivariance(name, request):
     assert_rel_close(moved_energy, reference, 1e-6)
 
 
-@pytest.mark.parametrize("name", ["place_model", "type0_model"])
+@pytest.mark.parametrize("name", ["place_model", "place_fps_model", "type0_model"])
 def test_right_equivariance(name, request):
     model = request.getfixturevalue(name)
     scene, grasp, poses, delta = clouds(seed=1)
