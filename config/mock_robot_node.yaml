@@ -7,3 +7,5 @@ mock_robot_node:
     sim_profile: default      # section of config/sim.yaml
     image_dir: ""             # set to save a camera image after every step
     planning_frame: world
+    input: target             # target: execute <stage>_target poses; candidates: the best
+                              # feasible pose of the ranked <stage>_candidates (PoseArray)

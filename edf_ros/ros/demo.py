@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"scenario:={args.scenario}",
                 f"seed:={args.seed}",
                 f"image_dir:={images}",
+                "input:=candidates",  # the robot executes the best feasible candidate
             ],
             args.out,
             env,

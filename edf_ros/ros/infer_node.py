@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import threading
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -58,6 +58,10 @@ class InferNode(Node):
             s: self.create_publisher(PoseStamped, f"{s}_target", LATCHED)
             for s in ("pick", "place")
         }
+        self.candidates = {
+            s: self.create_publisher(PoseArray, f"{s}_candidates", LATCHED)
+            for s in ("pick", "place")
+        }
         self.markers = self.create_publisher(MarkerArray, "~/candidates", LATCHED)
         self.create_service(
             SamplePoses,
@@ -84,8 +88,11 @@ class InferNode(Node):
             if result is None:
                 self.get_logger().warning(f"continuous {stage}: {message}")
                 return
-            target = PoseStamped(header=self.header(), pose=transform_to_pose_msg(result.poses[0]))
+            header = self.header()
+            target = PoseStamped(header=header, pose=transform_to_pose_msg(result.poses[0]))
             self.targets[stage].publish(target)
+            ranked = [transform_to_pose_msg(pose) for pose in result.poses]
+            self.candidates[stage].publish(PoseArray(header=header, poses=ranked))
             self.get_logger().info(f"{stage}_target published: {message}")
 
     # ------------------------------------------------------------ the service

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from edf_interfaces.msg import ExecutionResult
-from edf_ros.ros.conversions import pose_msg_to_transform
+from edf_ros.ros.conversions import pose_msg_to_transform, transform_to_pose_msg
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import cloud_to_msg
 from edf_ros.ros.qos import LATCHED, RELIABLE
@@ -37,10 +37,26 @@ class MockRobotNode(Node):
             for k in ("scene", "grasp")
         }
         self.results = self.create_publisher(ExecutionResult, "execution_result", RELIABLE)
+        # 'target': execute each PoseStamped on <stage>_target; 'candidates': take the ranked
+        # PoseArray on <stage>_candidates and execute the best one the planner accepts.
+        self.input = self.declare_parameter("input", "target").value
+        if self.input not in ("target", "candidates"):
+            raise ValueError(f"input must be 'target' or 'candidates', got {self.input!r}")
         for stage in ("pick", "place"):
-            self.create_subscription(
-                PoseStamped, f"{stage}_target", lambda m, s=stage: self.on_target(s, m), LATCHED
-            )
+            if self.input == "target":
+                self.create_subscription(
+                    PoseStamped,
+                    f"{stage}_target",
+                    lambda m, s=stage: self.on_target(s, m),
+                    LATCHED,
+                )
+            else:
+                self.create_subscription(
+                    PoseArray,
+                    f"{stage}_candidates",
+                    lambda m, s=stage: self.on_candidates(s, m),
+                    LATCHED,
+                )
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.publish_cloud("scene", self.robot.scene_cloud())
         self.get_logger().info(
@@ -50,6 +66,17 @@ class MockRobotNode(Node):
     def publish_cloud(self, kind: str, cloud) -> None:
         header = Header(stamp=self.get_clock().now().to_msg(), frame_id=cloud.frame_id)
         self.clouds[kind].publish(cloud_to_msg(cloud, header))
+
+    def on_candidates(self, stage: str, msg: PoseArray) -> None:
+        if not msg.poses:
+            return
+        try:
+            poses = [pose_msg_to_transform(p) for p in msg.poses]
+        except ValueError as error:
+            self.report(stage, False, str(error), PoseStamped(header=msg.header))
+            return
+        best = self.robot.first_feasible(stage, poses) if self.robot.episode else poses[0]
+        self.on_target(stage, PoseStamped(header=msg.header, pose=transform_to_pose_msg(best)))
 
     def on_target(self, stage: str, msg: PoseStamped) -> None:
         if msg.header.frame_id != self.planning_frame:
@@ -79,8 +106,11 @@ class MockRobotNode(Node):
         self.results.publish(
             ExecutionResult(header=header, task=stage, success=success, reason=reason, pose=target)
         )
-        log = self.get_logger().info if success else self.get_logger().warning
-        log(f"{stage} {'succeeded' if success else 'failed'}{': ' + reason if reason else ''}")
+        # One call site per severity: rclpy refuses a severity change at the same call site.
+        if success:
+            self.get_logger().info(f"{stage} succeeded")
+        else:
+            self.get_logger().warning(f"{stage} failed: {reason}")
 
     def on_reset(self, request, response):
         seed = self.robot.reset()

@@ -39,7 +39,7 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=5.0)  # do not wait forever on a running inference
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -87,6 +87,11 @@ class MockRobot:
             return StageResult(False, "not holding an object")
         return self._after(self.episode.execute_place(pose), "place")
 
+    def first_feasible(self, stage: str, poses: list[np.ndarray]) -> np.ndarray:
+        """The best-ranked candidate the robot's planner accepts (the first if none is)."""
+        check = self.episode.pick_precheck if stage == "pick" else self.episode.place_precheck
+        return next((pose for pose in poses if not check(pose)), poses[0])
+
     def _after(self, result: StageResult, stage: str) -> StageResult:
         self.step += 1
         if self.config.image_dir:
