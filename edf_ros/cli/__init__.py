@@ -18,6 +18,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "train": ("edf_ros.cli.train", "train a task's pick and place models from demonstrations"),
     "infer": ("edf_ros.cli.infer", "ranked pick/place poses for a saved cloud, offline"),
     "eval": ("edf_ros.cli.eval", "success rates of a trained task in simulation"),
+    "publish-cloud": (
+        "edf_ros.ros.publish_cloud",
+        "publish a saved .npz/.ply cloud as PointCloud2",
+    ),
     "bench": ("edf_ros.cli.bench", "speed, memory and scaling report (bench.json, bench.md)"),
 }
 

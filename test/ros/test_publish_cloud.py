@@ -1,0 +1,58 @@
+"""edf publish-cloud: reading .npz and .ply files, and publishing on loopback DDS."""
+
+import json
+import signal
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from edf_ros.geometry import PointCloud, PointCloudError
+from edf_ros.ros.publish_cloud import load_cloud
+
+
+def test_load_npz_and_ply_and_refuse_other_files(tmp_path):
+    rng = np.random.default_rng(0)
+    cloud = PointCloud(rng.uniform(size=(50, 3)), rng.uniform(size=(50, 3)), "camera")
+    cloud.save_npz(tmp_path / "c.npz")
+    assert load_cloud(tmp_path / "c.npz", "").frame_id == "camera"
+    assert load_cloud(tmp_path / "c.npz", "world").frame_id == "world"
+    colours = np.c_[np.full((50, 3), [255, 0, 0]), np.full(50, 255)].astype(np.uint8)
+    trimesh.PointCloud(cloud.xyz, colors=colours).export(tmp_path / "c.ply")
+    ply = load_cloud(tmp_path / "c.ply", "world")
+    np.testing.assert_allclose(ply.xyz, cloud.xyz, atol=1e-6)
+    np.testing.assert_allclose(ply.rgb[:, 0], 1.0)
+    with pytest.raises(PointCloudError, match="unsupported cloud file type"):
+        load_cloud(tmp_path / "c.pcd", "world")
+    (tmp_path / "bad.ply").write_text("not a ply")
+    with pytest.raises(PointCloudError):
+        load_cloud(tmp_path / "bad.ply", "world")
+
+
+@pytest.mark.ros
+def test_publish_cloud_reaches_a_subscriber(start_process, script_command, tmp_path):
+    rng = np.random.default_rng(1)
+    PointCloud(rng.uniform(size=(20000, 3)), np.full((20000, 3), 0.25), "world").save_npz(
+        tmp_path / "scene.npz"
+    )
+    listener = start_process(script_command("cloud_listener.py") + ["recorded_cloud"], "listener")
+    listener.wait_for("LISTENING", timeout=60)
+    publisher = start_process(
+        [
+            sys.executable,
+            "-m",
+            "edf_ros.cli",
+            "publish-cloud",
+            str(tmp_path / "scene.npz"),
+            "--topic",
+            "recorded_cloud",
+            "--rate",
+            "5",
+        ],
+        "publisher",
+    )
+    result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=60).group(1))
+    assert result["points"] == 20000 and result["frame"] == "world"
+    np.testing.assert_allclose(result["mean_rgb"], 0.25, atol=0.01)
+    assert publisher.stop(signal.SIGINT) == 0, publisher.output
