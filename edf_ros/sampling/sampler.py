@@ -174,23 +174,32 @@ def _langevin(energy_fn, poses, config, generator, box):
 
 
 def _refine(energy_fn, poses, config, box):
+    # Both offsets live in each chain's starting frame: Adam scales coordinates one by one,
+    # which in world coordinates would not commute with rotating the scene.
     rotation, translation = transform_to_rt(poses.detach())
     omega = torch.zeros_like(translation, requires_grad=True)
-    t = translation.clone().requires_grad_(True)
+    offset = torch.zeros_like(translation, requires_grad=True)
     optimizer = torch.optim.Adam(
         [
             {"params": [omega], "lr": config.refine_rotation_lr},
-            {"params": [t], "lr": config.refine_translation_lr},
+            {"params": [offset], "lr": config.refine_translation_lr},
         ]
     )
+
+    def world_translation():
+        return translation + (rotation @ offset[..., None])[..., 0]
+
     for _ in range(config.refine_steps):
-        energy = energy_fn(transform_from_rt(rotation @ so3_exp(omega), t)).sum()
+        energy = energy_fn(transform_from_rt(rotation @ so3_exp(omega), world_translation()))
         # Gradients of the pose only: a model's parameter gradients stay untouched.
-        omega.grad, t.grad = torch.autograd.grad(energy, (omega, t))
+        omega.grad, offset.grad = torch.autograd.grad(energy.sum(), (omega, offset))
         optimizer.step()
         with torch.no_grad():
-            t.copy_(box.project(t))
-    return transform_from_rt(rotation @ so3_exp(omega), t).detach()
+            projected = box.project(world_translation())
+            offset.copy_(
+                (rotation.transpose(-1, -2) @ (projected - translation)[..., None])[..., 0]
+            )
+    return transform_from_rt(rotation @ so3_exp(omega), world_translation()).detach()
 
 
 def merge_poses(

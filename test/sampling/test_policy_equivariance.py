@@ -1,0 +1,57 @@
+"""Left equivariance of sampling an EDF energy: moving the scene (and where chains start)
+moves every sampled pose the same way, for the same random numbers."""
+
+import torch
+
+from edf_ros.geometry import random_transform, transform_points
+from edf_ros.model import EDFConfig, EDFModel
+from edf_ros.model._config import EncoderConfig
+from edf_ros.sampling import SamplerConfig, sample_poses
+
+F64 = torch.float64
+
+
+def small_pick_model() -> EDFModel:
+    encoder = EncoderConfig(irreps_hidden="4x0e+2x1o+1x2e", lmax=2, num_layers=1, radial_hidden=8)
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(F64)  # e3nn constants in float64
+    try:
+        torch.manual_seed(2)
+        return EDFModel(
+            EDFConfig(
+                mode="pick",
+                descriptor_irreps="4x0e+2x1o+1x2e",
+                scene_encoder=encoder,
+                scene_voxel_size_m=0.0,
+            )
+        )
+    finally:
+        torch.set_default_dtype(previous)
+
+
+def test_sampled_poses_move_with_the_scene():
+    model = small_pick_model()
+    generator = torch.Generator().manual_seed(0)
+    scene = torch.rand(300, 3, generator=generator, dtype=F64) * torch.tensor(
+        [0.2, 0.2, 0.05], dtype=F64
+    )
+    colour = torch.rand(300, 3, generator=generator, dtype=F64)
+    delta = random_transform(1, (-0.5,) * 3, (0.5,) * 3, generator, F64)[0]
+    config = SamplerConfig(num_chains=16, mh_steps=15, langevin_steps=5, refine_steps=5)
+    box = ((0.0, 0.0, 0.0), (0.2, 0.2, 0.1))
+
+    def run(points, frame):
+        with torch.no_grad():
+            encoded = model.encode_scene_points(points, colour)
+            grasp = model.encode_grasp_points(None)
+
+        def energy(poses):
+            return model.energy(poses, encoded, grasp)
+
+        generator = torch.Generator().manual_seed(7)
+        return sample_poses(energy, config, *box, generator, init_frame=frame, dtype=F64)
+
+    reference = run(scene, None)
+    moved = run(transform_points(delta, scene), delta)
+    assert torch.allclose(moved.chain_poses, delta @ reference.chain_poses, atol=1e-6)
+    assert torch.allclose(moved.chain_energies, reference.chain_energies, rtol=1e-6, atol=1e-9)
