@@ -18,9 +18,8 @@ import trimesh
 from edf_ros.sim.objects import (
     ObjectAsset,
     ShapeParams,
-    _atomic_write,
     default_cache_dir,
-    pieces_to_obj,
+    write_centred_asset,
 )
 
 __all__ = ["COACD_THRESHOLD", "mesh_asset", "parse_mesh_spec"]
@@ -67,11 +66,7 @@ def mesh_asset(
         mesh.apply_scale(scale)
         com = np.asarray(mesh.center_mass if mesh.is_watertight else mesh.centroid)
         pieces = _decompose(mesh)
-        mesh.apply_translation(-com)
-        _atomic_write(visual, trimesh.exchange.obj.export_obj(mesh, include_normals=True))
-        _atomic_write(collision, pieces_to_obj([p - com for p in pieces]))
-        extent = mesh.bounds[1] - mesh.bounds[0]
-        _atomic_write(meta, json.dumps({"com": com.tolist(), "extent": extent.tolist()}))
+        write_centred_asset(mesh, pieces, com, visual, collision, meta)
     info = json.loads(meta.read_text())
     params = ShapeParams("mesh", {"scale": float(scale)}, rgba, mass_kg, split, str(path))
     return ObjectAsset(params, visual, collision, np.array(info["com"]), np.array(info["extent"]))

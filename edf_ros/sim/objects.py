@@ -345,6 +345,16 @@ def _atomic_write(path: Path, text: str) -> None:
         raise
 
 
+def write_centred_asset(mesh, pieces, com, visual: Path, collision: Path, meta: Path) -> None:
+    """Cache files of an object centred on its centre of mass (pybullet's link origin):
+    the visual mesh, the convex pieces and the offset/extent metadata."""
+    mesh.apply_translation(-com)
+    _atomic_write(visual, trimesh.exchange.obj.export_obj(mesh, include_normals=True))
+    _atomic_write(collision, pieces_to_obj([p - com for p in pieces]))
+    extent = mesh.bounds[1] - mesh.bounds[0]
+    _atomic_write(meta, json.dumps({"com": com.tolist(), "extent": extent.tolist()}))
+
+
 def pieces_to_obj(pieces: list[np.ndarray]) -> str:
     """One OBJ ``o`` group per convex hull: pybullet loads it as a compound of hulls."""
     lines, offset = [], 1
@@ -377,10 +387,6 @@ def build_asset(params: ShapeParams, cache_dir: Path | None = None) -> ObjectAss
             mesh = trimesh.boolean.union([mesh, handle_mesh], engine="manifold")
             pieces += handle_pieces
         com = np.asarray(mesh.center_mass, dtype=np.float64)
-        mesh.apply_translation(-com)
-        _atomic_write(visual, trimesh.exchange.obj.export_obj(mesh, include_normals=True))
-        _atomic_write(collision, pieces_to_obj([p - com for p in pieces]))
-        extent = mesh.bounds[1] - mesh.bounds[0]
-        _atomic_write(meta, json.dumps({"com": com.tolist(), "extent": extent.tolist()}))
+        write_centred_asset(mesh, pieces, com, visual, collision, meta)
     info = json.loads(meta.read_text())
     return ObjectAsset(params, visual, collision, np.array(info["com"]), np.array(info["extent"]))
