@@ -2,7 +2,7 @@
 the ROS overhead of a SamplePoses round trip (round trip minus the node's inference time).
 
 Imported only when the ROS measurements run. This module does not import rclpy; the
-node and the client (:mod:`edf_ros.bench._ros_client`) are child processes, each on
+node and the client (:mod:`edf_ros.ros.bench_client`) are child processes, each on
 loopback discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) in a domain of the
 bench's own.
 """
@@ -117,7 +117,7 @@ def measure_infer_node(
     env = ros_environment(domain_id)
     out = work_dir / "client.json"
     client = _Child(
-        [sys.executable, "-m", "edf_ros.bench._ros_client", "--scene", str(work_dir / "scene.npz"),
+        [sys.executable, "-m", "edf_ros.ros.bench_client", "--scene", str(work_dir / "scene.npz"),
          "--grasp", str(work_dir / "grasp.npz"), "--calls", str(calls), "--out", str(out),
          "--timeout", str(timeout_s)],
         env,

@@ -4,7 +4,7 @@ Waits for ``/infer_node/sample_poses`` and notes when it appeared (``time.monoto
 comparable across processes on Linux), then calls it with clouds inside the requests
 and writes the round trips and the node's own inference times as JSON.
 
-``python -m edf_ros.bench._ros_client --scene S.npz --grasp G.npz --calls N --out R.json``
+``python -m edf_ros.ros.bench_client --scene S.npz --grasp G.npz --calls N --out R.json``
 """
 
 from __future__ import annotations
