@@ -43,31 +43,22 @@ class TrialResult:
 
 def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, image_path=None):
     """Run one trial; never raises for a policy or execution failure (it is recorded)."""
-    from edf_ros.policy import PolicyError
     from edf_ros.sim import Episode
 
     with Episode(task, scenario, seed, sim_config) as episode:
-        pick_time = place_time = float("nan")
-        pick_pose = place_pose = None
-        place_success, place_reason = False, "pick failed"
-        try:
-            candidates = policy.infer("pick", episode.observe_scene(), seed=seed + 1)
-            pick_time = candidates.timings["total"]
-            pick_pose = first_feasible(candidates.poses, episode.pick_precheck)
-            pick = episode.execute_pick(pick_pose)
-            pick_success, pick_reason = pick.success, pick.reason
-        except PolicyError as error:
-            pick_success, pick_reason = False, f"policy: {error}"
+        pick_success, pick_reason, pick_time, pick_pose = _stage(
+            policy, episode, "pick", None, seed + 1
+        )
+        place_success, place_reason, place_time, place_pose = (
+            False,
+            "pick failed",
+            float("nan"),
+            None,
+        )
         if pick_success:
-            try:
-                grasp = episode.observe_grasp()
-                candidates = policy.infer("place", episode.observe_scene(), grasp, seed=seed + 2)
-                place_time = candidates.timings["total"]
-                place_pose = first_feasible(candidates.poses, episode.place_precheck)
-                place = episode.execute_place(place_pose)
-                place_success, place_reason = place.success, place.reason
-            except PolicyError as error:
-                place_success, place_reason = False, f"policy: {error}"
+            place_success, place_reason, place_time, place_pose = _stage(
+                policy, episode, "place", episode.observe_grasp(), seed + 2
+            )
         if image_path is not None:
             save_trial_image(
                 episode,
@@ -87,6 +78,24 @@ def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, imag
         None if pick_pose is None else np.asarray(pick_pose).tolist(),
         None if place_pose is None else np.asarray(place_pose).tolist(),
     )
+
+
+def _stage(policy, episode, stage: str, grasp, seed: int):
+    """Sample ranked poses for ``stage``, execute the best feasible one.
+
+    Returns (success, reason, inference seconds, executed pose or None).
+    """
+    from edf_ros.policy import PolicyError
+
+    try:
+        candidates = policy.infer(stage, episode.observe_scene(), grasp, seed=seed)
+    except PolicyError as error:
+        return False, f"policy: {error}", float("nan"), None
+    precheck = episode.pick_precheck if stage == "pick" else episode.place_precheck
+    pose = first_feasible(candidates.poses, precheck)
+    execute = episode.execute_pick if stage == "pick" else episode.execute_place
+    result = execute(pose)
+    return result.success, result.reason, candidates.timings["total"], pose
 
 
 def first_feasible(poses: np.ndarray, precheck) -> np.ndarray:

@@ -123,21 +123,16 @@ def test_sampler_is_reproducible_and_left_equivariant(generator):
     config = SamplerConfig(
         num_chains=32, mh_steps=30, langevin_steps=10, refine_steps=0, resample=False
     )
-    a = sample_poses(
-        energy,
-        config,
-        (-0.1,) * 3,
-        (0.1,) * 3,
-        torch.Generator().manual_seed(3),
-        dtype=torch.float64,
-    )
-    b = sample_poses(
-        energy,
-        config,
-        (-0.1,) * 3,
-        (0.1,) * 3,
-        torch.Generator().manual_seed(3),
-        dtype=torch.float64,
+    a, b = (
+        sample_poses(
+            energy,
+            config,
+            (-0.1,) * 3,
+            (0.1,) * 3,
+            torch.Generator().manual_seed(3),
+            dtype=torch.float64,
+        )
+        for _ in range(2)
     )
     assert torch.equal(a.chain_poses, b.chain_poses)
     # Moving the energy and the initial distribution by delta moves every chain by delta.
