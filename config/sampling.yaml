@@ -3,6 +3,8 @@
 
 default:
   num_chains: 100
+  init_candidates: 2000        # chains start at observed points, importance-resampled
+  init_offset_std_m: 0.02
   temperature: 1.0
   mh_steps: 100
   mh_rotation_std_rad: 0.785   # 45 deg
@@ -62,6 +64,8 @@ train_mcmc:
 # train.yaml's negatives.num_model): short chains, cheap, on the current model.
 train_negatives:
   num_chains: 32
+  init_candidates: 1000        # surface-anchored starts: find the spurious minima on surfaces
+  init_offset_std_m: 0.02
   temperature: 1.0
   mh_steps: 30
   mh_rotation_std_rad: 0.785

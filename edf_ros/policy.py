@@ -147,7 +147,22 @@ class EDFPolicy:
         low = scene.xyz.min(axis=0) - self.init_margin_m
         high = scene.xyz.max(axis=0) + self.init_margin_m
         generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
-        result = sample_poses(energy, self.sampler, tuple(low), tuple(high), generator)
+        anchors = scene_encoding.points_m
+        pool = None
+        if self.sampler.init_candidates:
+            count = (self.sampler.init_candidates,)
+            index = torch.randint(len(anchors), count, generator=generator)
+            with torch.no_grad():
+                pool = model.aligned_poses(scene_encoding, grasp_encoding, anchors[index])
+        result = sample_poses(
+            energy,
+            self.sampler,
+            tuple(low),
+            tuple(high),
+            generator,
+            anchor_points=anchors,
+            start_pool=pool,
+        )
         timings.update(result.timings)
         timings["total"] = time.perf_counter() - start
         keep = slice(None) if num_samples is None else slice(0, num_samples)

@@ -291,7 +291,7 @@ def _scaling_row(name: str, value: int, runs: list) -> dict:
         "perception": summarize([r[0] for r in runs]),
         "encode_scene": summarize([r[1]["encode_scene"] for r in runs]),
         "sampling": summarize(
-            [r[1]["mh"] + r[1]["langevin"] + r[1]["refine"] + r[1]["merge"] for r in runs]
+            [sum(r[1][k] for k in ("init", "mh", "langevin", "refine", "merge")) for r in runs]
         ),
         "total": summarize([r[2] for r in runs]),
         "peak_rss_mb": max(r[3].peak_mb for r in runs),

@@ -105,12 +105,13 @@ def _inference_table(report: dict) -> list[str]:
     lines = [
         "## Inference per stage, default schedule (ms)",
         "",
-        "| stage | encode scene | encode grasp | MH | Langevin | refine | merge | total |",
-        "|---|---|---|---|---|---|---|---|",
+        "| stage | encode scene | encode grasp | chain start | MH | Langevin | refine | merge"
+        " | total |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for stage, t in default.items():
-        cells = [_ms(t[k]) for k in ("encode_scene", "encode_grasp", "mh", "langevin",
-                                       "refine", "merge", "total")]  # fmt: skip
+        cells = [_ms(t[k]) for k in ("encode_scene", "encode_grasp", "init", "mh",
+                                       "langevin", "refine", "merge", "total")]  # fmt: skip
         lines.append(f"| {stage} | " + " | ".join(cells) + " |")
     return lines + [""]
 

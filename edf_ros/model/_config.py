@@ -84,7 +84,7 @@ class EDFConfig:
     """One EDF energy model: pick (learned gripper query) or place (queries from the grasp)."""
 
     mode: str = "pick"
-    """"pick": one query point at the gripper origin with a learned descriptor;
+    """"pick": learned query points in the gripper frame (``pick_query_points_cm``);
     "place": query points, descriptors and weights inferred from the grasp cloud."""
     descriptor_irreps: str = "10x0e+10x1o+4x2e+2x3o"
     """Irreps of the key and query descriptors; "74x0e" is the type-0 (NDF-like) ablation."""
@@ -102,6 +102,17 @@ class EDFConfig:
     """The query field psi(x | O_grasp) evaluated at the query points (place only)."""
     num_query_points: int = 4
     """Query points (attention heads) inferred from the grasp cloud (place only)."""
+    pick_query_points_cm: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)
+    """Pick: initial query points in the gripper frame, centimetres (origin between the
+    fingertips, +z the approach axis, +y the closing axis). Their positions, descriptors
+    and weights are learned. The paper used one point at the origin; points beside it
+    (where the object's wall must be, where free space must be) make the gripper's
+    orientation visible through positions too, not only through type-l > 0 descriptors."""
+    descriptor_init_std: float = 0.1
+    """Pick: std of the learned query descriptors at initialisation. It should match the
+    scale of the key field (encoder features are O(0.1)): a query descriptor much longer
+    than any key descriptor makes every energy the same large constant and leaves
+    only a small cross term to discriminate poses, which Adam shrinks slowly."""
     query_selection: str = "attention"
     """Place: how query points come from the grasp cloud. "attention": one softmax-weighted
     centroid per head; "farthest_points": ``num_query_points`` grasp points spread by
@@ -112,6 +123,9 @@ class EDFConfig:
     """Place: the heads' point scores are multiplied by this before their softmax. Larger
     values start the heads on distinct grasp points instead of all at the centroid, which
     may sit in free space where the key field is the vacuum and gives no gradient."""
+    use_colour: bool = True
+    """Feed the clouds' RGB to the encoders. False: geometry only (every point grey), for
+    objects whose colour varies between instances more than the demonstrations show."""
     temperature: float = 1.0
     """The energy is the weighted descriptor distance divided by this, so exp(-energy) is
     the model's density. Below 1 it sharpens the density from the first iteration: a small
@@ -135,6 +149,12 @@ class EDFConfig:
         for name in ("scene_voxel_size_m", "grasp_voxel_size_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not self.pick_query_points_cm or any(
+            len(point) != 3 for point in self.pick_query_points_cm
+        ):
+            raise ValueError("pick_query_points_cm must be a non-empty list of [x, y, z]")
+        if not self.descriptor_init_std > 0:
+            raise ValueError(f"descriptor_init_std must be > 0, got {self.descriptor_init_std}")
         if self.num_query_points < 1:
             raise ValueError(f"num_query_points must be >= 1, got {self.num_query_points}")
 

@@ -5,9 +5,10 @@ centimetres (x 100), as in the paper, so radii and kernels are O(1) numbers.
 Colour enters as 3x0e in [-1, 1], after a constant 1x0e channel (without it a
 grey cloud, all-zero colour, would encode to zeros whatever its shape).
 
-Query side. Pick: one query point at the gripper origin with a learned
-descriptor psi (all types: it lives in the gripper frame and is rotated by
-D(R) with the gripper, so a learned type-l > 0 vector is equivariant here).
+Query side. Pick: a few query points in the gripper frame (the paper: one,
+at the origin) with learned positions, descriptors psi and weights (all
+types: they live in the gripper frame and are rotated by D(R) with the
+gripper, so a learned type-l > 0 vector is equivariant here).
 Place: K attention heads over the encoded grasp cloud. Head k has invariant
 per-point scores (type-0 encoder channels); its query point is the
 softmax-weighted centroid of the grasp points, its descriptor the query field
@@ -79,6 +80,11 @@ class SceneEncoding:
     @property
     def num_points(self) -> int:
         return self.key.points_cm.shape[0]
+
+    @property
+    def points_m(self) -> Tensor:
+        """(N, 3) the encoded (downsampled) points, metres."""
+        return self.key.points_cm / CM_PER_M
 
 
 @dataclass
@@ -157,7 +163,12 @@ class EDFModel(nn.Module):
         num_channels = self.irreps_descriptor.num_irreps
         self.channel_logits = nn.Parameter(torch.zeros(num_channels))
         if config.mode == "pick":
-            self.pick_descriptor = nn.Parameter(torch.randn(self.irreps_descriptor.dim))
+            points = torch.tensor(config.pick_query_points_cm, dtype=torch.get_default_dtype())
+            self.pick_points_cm = nn.Parameter(points)
+            self.pick_descriptor = nn.Parameter(
+                torch.randn(len(points), self.irreps_descriptor.dim) * config.descriptor_init_std
+            )
+            self.pick_weight_logits = nn.Parameter(torch.zeros(len(points)))
         else:
             self.query_field = _field(config.query_field, self.irreps_descriptor)
             heads = o3.Irreps(f"{2 * config.num_query_points}x0e")
@@ -184,7 +195,7 @@ class EDFModel(nn.Module):
         xyz = torch.as_tensor(xyz_m, dtype=self.dtype, device=self.device)
         if xyz.ndim != 2 or xyz.shape[1] != 3:
             raise ValueError(f"xyz_m must have shape (N, 3), got {tuple(xyz.shape)}")
-        if rgb is None:
+        if rgb is None or not self.config.use_colour:
             colour = torch.zeros_like(xyz)
         else:
             colour = torch.as_tensor(rgb, dtype=self.dtype, device=self.device) * 2 - 1
@@ -239,8 +250,8 @@ class EDFModel(nn.Module):
             The encoding to pass to :meth:`energy`.
         """
         if self.config.mode == "pick":
-            zero = self.pick_descriptor.new_zeros(1, 3)
-            return GraspEncoding(zero, self.pick_descriptor[None], zero.new_ones(1))
+            weights = torch.softmax(self.pick_weight_logits, 0)
+            return GraspEncoding(self.pick_points_cm, self.pick_descriptor, weights)
         if xyz_m is None or len(xyz_m) == 0:
             raise ValueError("place mode needs a non-empty grasp cloud")
         points_cm, features = self._encode(self.grasp_encoder, self.query_field, xyz_m, rgb)
@@ -315,6 +326,55 @@ class EDFModel(nn.Module):
         target = rotate_irreps(self.irreps_descriptor, self.wigner(rotation), grasp.descriptors)
         per_query = ((phi - target).square() * self.channel_weights()).sum(-1)  # (B, K)
         return (per_query @ grasp.weights) / self.config.temperature
+
+    def aligned_poses(
+        self, scene: SceneEncoding, grasp: GraspEncoding, anchors_m: Tensor
+    ) -> Tensor | None:
+        """Poses that match the descriptors at each anchor: candidate starts for sampling.
+
+        For every anchor x, the pose that puts the heaviest query point q on x and whose
+        rotation best maps that query's type-1 descriptors onto the key field's at x (a
+        weighted Kabsch fit, closed form). A random rotation lands near a narrow
+        grasp mode once in hundreds of tries and gradient steps turn a chain only tens of
+        degrees, so sampling is much more reliable from these. Equivariant: moving the
+        scene moves every pose with it.
+
+        Args:
+            scene: from :meth:`encode_scene`.
+            grasp: from :meth:`encode_grasp`.
+            anchors_m: (N, 3) positions, metres (observed points).
+
+        Returns:
+            (N, 4, 4) poses, or None if the descriptors have no type-1 part (the type-0
+            ablation: no rotation can be read from them).
+        """
+        blocks, start = [], 0
+        for mul, ir in self.irreps_descriptor:
+            if ir.l == 1:
+                blocks.append(slice(start, start + mul * 3))
+            start += mul * ir.dim
+        if not blocks:
+            return None
+        k = int(torch.argmax(grasp.weights))
+        anchors_cm = torch.as_tensor(anchors_m, dtype=self.dtype) * CM_PER_M
+        phi = self.key_field(scene.key, anchors_cm)
+        lam = self.channel_weights()
+        key = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1)  # (N, C, 3)
+        query = torch.cat([grasp.descriptors[k, b].reshape(-1, 3) for b in blocks], 0)  # (C, 3)
+        weight = torch.cat([lam[b].reshape(-1, 3)[:, 0] for b in blocks])  # (C,)
+        # min_R sum_c w_c |key_c - R query_c|^2: R = V diag(1, 1, det) U^T, H = U S V^T
+        h = torch.einsum("c,ci,ncj->nij", weight, query, key)
+        u, _, vt = torch.linalg.svd(h)
+        sign = torch.sign(torch.linalg.det(vt.transpose(1, 2) @ u.transpose(1, 2)))
+        correction = torch.ones(len(h), 3, dtype=h.dtype, device=h.device)
+        correction[:, 2] = torch.where(sign == 0, torch.ones_like(sign), sign)
+        rotation = vt.transpose(1, 2) @ (correction[:, :, None] * u.transpose(1, 2))
+        translation = anchors_cm - rotation @ grasp.query_points_cm[k]
+        poses = torch.zeros(len(h), 4, 4, dtype=h.dtype, device=h.device)
+        poses[:, :3, :3] = rotation
+        poses[:, :3, 3] = translation / CM_PER_M
+        poses[:, 3, 3] = 1
+        return poses
 
     def forward(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
         """Same as :meth:`energy`."""

@@ -14,6 +14,15 @@ class SamplerConfig:
 
     num_chains: int = 100
     """Chains run in parallel, started Haar-uniform in rotation, uniform in the box."""
+    init_candidates: int = 0
+    """0: chains start uniform (the paper). N > 0: draw N candidate poses (Haar rotation,
+    origin at a random observed point plus ``init_offset_std_m`` noise), score them in one
+    batch, and start the chains from ``num_chains`` of them drawn in proportion to
+    exp(-E / temperature) (sampling-importance-resampling). A grasp's origin lies at a
+    surface, so this spends the chains there instead of in empty space; it needs the
+    cloud's points (``anchor_points``), else it falls back to uniform in the box."""
+    init_offset_std_m: float = 0.02
+    """Std of the Gaussian offset of a candidate's origin from its anchor point, metres."""
     temperature: float = 1.0
     """Target density exp(-E / temperature)."""
     mh_steps: int = 100
@@ -46,7 +55,7 @@ class SamplerConfig:
     """Rotation threshold for merging near-duplicate poses."""
 
     def __post_init__(self) -> None:
-        counts = ("num_chains", "mh_steps", "langevin_steps", "refine_steps")
+        counts = ("num_chains", "init_candidates", "mh_steps", "langevin_steps", "refine_steps")
         for name in counts:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 0:
@@ -54,7 +63,8 @@ class SamplerConfig:
         if self.num_chains < 1:
             raise ValueError("num_chains must be at least 1")
         positive = (
-            "temperature", "mh_rotation_std_rad", "mh_translation_std_m", "langevin_rotation_dt",
+            "temperature", "init_offset_std_m", "mh_rotation_std_rad", "mh_translation_std_m",
+            "langevin_rotation_dt",
             "langevin_translation_dt", "langevin_max_rotation_step_rad",
             "langevin_max_translation_step_m", "refine_rotation_lr", "refine_translation_lr",
             "merge_translation_m", "merge_angle_rad",

@@ -31,6 +31,7 @@ from edf_ros.geometry import (
     geodesic_angle,
     matrix_to_quaternion,
     quaternion_to_matrix,
+    random_rotation,
     random_transform,
     so3_exp,
     transform_from_rt,
@@ -137,6 +138,40 @@ def _metropolis_hastings(energy_fn, poses, config, generator, box):
     return poses, energies
 
 
+def _importance_start(energy_fn, config, generator, init_frame, box, anchor_points, pool):
+    """Chains drawn by importance resampling from candidate starts: the caller's ``pool``
+    plus ``init_candidates`` poses with Haar rotations whose origins sit at observed points.
+
+    Rotations and offsets are drawn in ``init_frame`` and the anchors are observed points,
+    so the start moves with the scene like the uniform one (left equivariance).
+    """
+    dtype = box.low.dtype
+    candidates = [] if pool is None else [torch.as_tensor(pool, dtype=dtype)]
+    if anchor_points is not None and len(anchor_points):
+        anchors = torch.as_tensor(anchor_points, dtype=dtype)
+        count = config.init_candidates
+        index = torch.randint(len(anchors), (count,), generator=generator)
+        rotation = random_rotation(count, generator, dtype)
+        offset = config.init_offset_std_m * torch.randn(count, 3, generator=generator, dtype=dtype)
+        if init_frame is not None:
+            frame_rotation = init_frame[:3, :3].to(dtype)
+            rotation = frame_rotation @ rotation
+            offset = offset @ frame_rotation.T
+        candidates.append(transform_from_rt(rotation, anchors[index] + offset))
+    candidates = torch.cat(candidates)
+    rotation, translation = transform_to_rt(candidates)
+    candidates = transform_from_rt(rotation, box.project(translation))
+    with torch.no_grad():
+        energies = torch.cat([energy_fn(chunk) for chunk in candidates.split(2048)])
+    logits = -(energies - energies.min()) / config.temperature
+    take = min(config.num_chains, len(candidates))
+    chosen = torch.multinomial(torch.softmax(logits, 0), take, False, generator=generator)
+    if take < config.num_chains:  # fewer candidates than chains: repeat some
+        extra = torch.randint(take, (config.num_chains - take,), generator=generator)
+        chosen = torch.cat((chosen, chosen[extra]))
+    return candidates[chosen]
+
+
 def _energy_and_grads(energy_fn, q, t):
     q = q.detach().requires_grad_(True)
     t = t.detach().requires_grad_(True)
@@ -236,6 +271,8 @@ def sample_poses(
     generator: torch.Generator,
     init_frame: Tensor | None = None,
     dtype: torch.dtype = torch.float32,
+    anchor_points: Tensor | None = None,
+    start_pool: Tensor | None = None,
 ) -> SampleResult:
     """Sample poses from exp(-E / T) and return distinct modes, best first.
 
@@ -248,15 +285,34 @@ def sample_poses(
         init_frame: optional (4, 4) transform applied on the left to the initial
             poses (the box is expressed in this frame).
         dtype: float32 for speed, float64 for tests.
+        anchor_points: (N, 3) observed points (metres) for ``config.init_candidates``.
+        start_pool: (P, 4, 4) further candidate starts (e.g. the model's descriptor-aligned
+            poses, :meth:`edf_ros.model.EDFModel.aligned_poses`), resampled with the
+            anchored ones when ``config.init_candidates > 0``.
     """
     timings = {}
     start = time.perf_counter()
-    poses = random_transform(
-        config.num_chains, translation_low, translation_high, generator, dtype
-    )
-    if init_frame is not None:
-        poses = init_frame.to(dtype) @ poses
     box = _Box(translation_low, translation_high, init_frame, dtype)
+    has_anchors = anchor_points is not None and len(anchor_points) > 0
+    has_pool = start_pool is not None and len(start_pool) > 0
+    if config.init_candidates and (has_anchors or has_pool):
+        poses = _importance_start(
+            energy_fn,
+            config,
+            generator,
+            init_frame,
+            box,
+            anchor_points,
+            start_pool if has_pool else None,
+        )
+    else:
+        poses = random_transform(
+            config.num_chains, translation_low, translation_high, generator, dtype
+        )
+        if init_frame is not None:
+            poses = init_frame.to(dtype) @ poses
+    timings["init"] = time.perf_counter() - start
+    start = time.perf_counter()
     poses, _ = _metropolis_hastings(energy_fn, poses, config, generator, box)
     timings["mh"] = time.perf_counter() - start
     start = time.perf_counter()

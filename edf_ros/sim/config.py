@@ -71,6 +71,8 @@ class ExecutionConfig:
         reach_min: (3,) lower corner of the box the gripper origin must stay in, world, metres.
         reach_max: (3,) upper corner of that box.
         observe_height_m: height the gripper parks at to observe the grasp and the scene.
+        grasp_target_penetration_m: deepest the open gripper may sink into the target at
+            the grasp pose and still pass the planner's check (finger pads may brush it).
     """
 
     pregrasp_offset_m: float = 0.08
@@ -85,6 +87,7 @@ class ExecutionConfig:
     reach_min: tuple[float, float, float] = (-0.5, -0.5, -0.01)
     reach_max: tuple[float, float, float] = (0.5, 0.5, 0.9)
     observe_height_m: float = 0.75
+    grasp_target_penetration_m: float = 0.005
 
     def __post_init__(self) -> None:
         positive = (
@@ -97,6 +100,7 @@ class ExecutionConfig:
             "rest_check_s",
             "upright_tolerance_deg",
             "collision_force_n",
+            "grasp_target_penetration_m",
         )
         for name in positive:
             if not getattr(self, name) > 0:

@@ -255,8 +255,10 @@ class Episode:
         """Why a pick would be refused before any motion, or '' if it would start.
 
         The checks a motion planner makes on a candidate: a valid pose, inside the
-        reach box, a collision-free pre-grasp pose. Nothing moves (the gripper is put
-        back), so a caller can walk a ranked list and execute the first that passes.
+        reach box, the open gripper at the grasp pose touching nothing but the target
+        (the allowed collision of a pick), a collision-free pre-grasp pose. Nothing
+        moves (the gripper is put back), so a caller can walk a ranked list and execute
+        the first that passes.
         """
         saved = self.gripper.pose()
         try:
@@ -288,6 +290,15 @@ class Episode:
         if not self._reachable(T) or not self._reachable(pre):
             return "unreachable: pick pose outside the gripper's reach box"
         self.gripper.set_opening(self.config.gripper.max_opening_m)
+        # the grasp pose itself may touch only the target (a planner's allowed collision)
+        self.gripper.teleport(T)
+        clearances = self._clearances()
+        hits = {n: d for n, d in clearances.items() if d < 0 and n != TARGET}
+        if hits:
+            return f"grasp pose collides with {', '.join(sorted(hits))}"
+        sunk = -clearances.get(TARGET, 0.0)
+        if sunk > self.config.execution.grasp_target_penetration_m:
+            return f"grasp pose sinks {sunk:.3f} m into the target"
         self.gripper.teleport(pre)
         hits = {n: d for n, d in self._clearances().items() if d < 0}
         if hits:

@@ -195,7 +195,14 @@ class _StageRun:
 
         low = scene.xyz.min(axis=0) - self.config.negatives.far_margin_m
         high = scene.xyz.max(axis=0) + self.config.negatives.far_margin_m
-        result = sample_poses(energy, sampler, tuple(low), tuple(high), generator)
+        result = sample_poses(
+            energy,
+            sampler,
+            tuple(low),
+            tuple(high),
+            generator,
+            anchor_points=frozen_scene.points_m,
+        )
         return result.chain_poses.detach()
 
     # ---------------------------------------------------------------- loop

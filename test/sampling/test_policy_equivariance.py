@@ -1,6 +1,7 @@
 """Left equivariance of sampling an EDF energy: moving the scene (and where chains start)
 moves every sampled pose the same way, for the same random numbers."""
 
+import pytest
 import torch
 
 from edf_ros.geometry import random_transform, transform_points
@@ -29,7 +30,8 @@ def small_pick_model() -> EDFModel:
         torch.set_default_dtype(previous)
 
 
-def test_sampled_poses_move_with_the_scene():
+@pytest.mark.parametrize("init_candidates", [0, 200], ids=["uniform-start", "anchored-start"])
+def test_sampled_poses_move_with_the_scene(init_candidates):
     model = small_pick_model()
     generator = torch.Generator().manual_seed(0)
     scene = torch.rand(300, 3, generator=generator, dtype=F64) * torch.tensor(
@@ -37,7 +39,13 @@ def test_sampled_poses_move_with_the_scene():
     )
     colour = torch.rand(300, 3, generator=generator, dtype=F64)
     delta = random_transform(1, (-0.5,) * 3, (0.5,) * 3, generator, F64)[0]
-    config = SamplerConfig(num_chains=16, mh_steps=15, langevin_steps=5, refine_steps=5)
+    config = SamplerConfig(
+        num_chains=16,
+        init_candidates=init_candidates,
+        mh_steps=15,
+        langevin_steps=5,
+        refine_steps=5,
+    )
     box = ((0.0, 0.0, 0.0), (0.2, 0.2, 0.1))
 
     def run(points, frame):
@@ -49,7 +57,9 @@ def test_sampled_poses_move_with_the_scene():
             return model.energy(poses, encoded, grasp)
 
         generator = torch.Generator().manual_seed(7)
-        return sample_poses(energy, config, *box, generator, init_frame=frame, dtype=F64)
+        return sample_poses(
+            energy, config, *box, generator, init_frame=frame, dtype=F64, anchor_points=points
+        )
 
     reference = run(scene, None)
     moved = run(transform_points(delta, scene), delta)

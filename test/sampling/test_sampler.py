@@ -70,7 +70,7 @@ def test_sampler_concentrates_on_the_minimum(generator):
     assert (best_translation - translation0).norm() < 0.002
     assert torch.all(result.energies[1:] >= result.energies[:-1])  # ranked
     assert result.counts.sum() == config.num_chains
-    assert set(result.timings) == {"mh", "langevin", "refine", "merge"}
+    assert set(result.timings) == {"init", "mh", "langevin", "refine", "merge"}
 
 
 def test_sampler_reproduces_both_modes_in_proportion(generator):
@@ -197,3 +197,28 @@ def test_chains_never_leave_the_translation_box(generator):
     translation = result.chain_poses[:, :3, 3]
     assert (translation >= -0.1 - 1e-12).all() and (translation <= 0.1 + 1e-12).all()
     assert translation[:, 0].max() > 0.09  # pushed against the face nearest the minimum
+
+
+def test_anchored_start_puts_chains_at_low_energy_points(generator):
+    """Importance-resampled starts: chains begin at the observed points where E is low."""
+    rotation0 = random_rotation(1, generator, torch.float64)[0]
+    target = torch.tensor([0.05, -0.03, 0.02], dtype=torch.float64)
+    energy = concentrated_energy(rotation0, target, kappa=2.0, sigma_m=0.02)
+    others = random_transform(200, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)
+    anchors = torch.cat((target[None], others[:, :3, 3]))
+    start_only = dict(mh_steps=0, langevin_steps=0, refine_steps=0, resample=False)
+    anchored, uniform = (
+        sample_poses(
+            energy,
+            SamplerConfig(num_chains=32, init_candidates=candidates, **start_only),
+            (-0.1,) * 3,
+            (0.1,) * 3,
+            torch.Generator().manual_seed(1),
+            dtype=torch.float64,
+            anchor_points=anchors,
+        )
+        for candidates in (2000, 0)
+    )
+    assert anchored.chain_energies.median() < 0.5 * uniform.chain_energies.median()
+    near = (anchored.chain_poses[:, :3, 3] - target).norm(dim=-1) < 0.05
+    assert near.float().mean() > 0.5

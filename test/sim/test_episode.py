@@ -81,14 +81,29 @@ def test_bad_pick_poses_fail_with_a_reason(ci_config, pose, reason):
         assert "no object held" in episode.place_result.reason
 
 
-def test_approach_into_the_hanger_post_is_a_collision(ci_config):
+def test_grasp_pose_into_the_hanger_post_is_refused_by_the_planner_check(ci_config):
     with Episode("mug", "upright", 0, ci_config) as episode:
         T_fixture = episode.world.object_pose("fixture")
         post = T_fixture[:3, :3] @ np.array([-0.04, 0, 0.1]) + T_fixture[:3, 3]
         # fingers above and below the vertical post, approaching it sideways
         T = gripper_frame(post, np.array([0, 1.0, 0]), np.array([0, 0, 1.0]))
+        before = _state(episode)
+        assert episode.pick_precheck(T) == "grasp pose collides with fixture"
+        np.testing.assert_array_equal(_state(episode), before)
         result = episode.execute_pick(T)
-    assert not result and "collided with fixture" in result.reason
+    assert not result and "collides with fixture" in result.reason
+
+
+def test_grasp_pose_may_touch_only_the_target(ci_config):
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        T = episode.expert_pick_pose("rim")
+        assert episode.pick_precheck(T) == ""
+        sunk = T.copy()
+        sunk[2, 3] = -0.005  # fingertips through the mug's bottom into the table
+        assert "grasp pose collides with table" in episode.pick_precheck(sunk)
+        deep = T.copy()
+        deep[:3, 3] += 0.06 * T[:3, 2]  # on along the approach: the palm meets the rim
+        assert "sinks" in episode.pick_precheck(deep)
 
 
 def test_missed_grasp_and_bad_place_fail_cleanly(ci_config):
