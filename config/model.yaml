@@ -3,6 +3,11 @@
 pick:
   mode: pick
   temperature: 0.1      # energy = distance / 0.1: sharp from the start (see EDFConfig)
+  use_colour: false     # geometry only: object colours vary by instance (see EDFConfig)
+  # gripper frame, cm: between the fingertips, beside them (where the wall goes), up the
+  # fingers and at the palm (where free space must be); positions are then learned
+  pick_query_points_cm: [[0, 0, 0], [0, 0, -4], [0, 0, -8], [0, 2, -2], [0, -2, -2]]
+  descriptor_init_std: 0.1
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
@@ -22,6 +27,8 @@ pick:
 place:
   mode: place
   temperature: 0.1
+  use_colour: false
+  descriptor_init_std: 1.0   # initial gain on the query field's output (learned)
   query_selection: farthest_points   # spread over the grasp cloud (see EDFConfig)
   num_query_points: 24
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"

@@ -10,10 +10,12 @@ pick:
   negatives:
     num_near: 128
     num_far: 96
-    near_rotation_std_rad: [0.1, 0.3, 0.8, 2.0]
-    near_translation_std_m: [0.005, 0.015, 0.04, 0.1]
+    # no finer scale: a 5 mm / 6 deg neighbour of a rim grasp is as good a grasp, and
+    # pushing it up only adds noise to the gradient
+    near_rotation_std_rad: [0.3, 0.8, 2.0]
+    near_translation_std_m: [0.015, 0.04, 0.1]
     far_margin_m: 0.05
-    num_model: 32               # short-run chains on the current model (sampling.yaml below)
+    num_model: 64               # short chains on the current model, started at observed points
     model_sampler: train_negatives
   mcmc_sampler: train_mcmc
   point_jitter_voxels: 0.1      # paper: 0.1 voxel
@@ -31,10 +33,12 @@ place:
   negatives:
     num_near: 128
     num_far: 96
-    near_rotation_std_rad: [0.1, 0.3, 0.8, 2.0]
-    near_translation_std_m: [0.005, 0.015, 0.04, 0.1]
+    # no finer scale: a 5 mm / 6 deg neighbour of a rim grasp is as good a grasp, and
+    # pushing it up only adds noise to the gradient
+    near_rotation_std_rad: [0.3, 0.8, 2.0]
+    near_translation_std_m: [0.015, 0.04, 0.1]
     far_margin_m: 0.05
-    num_model: 32               # short-run chains on the current model (sampling.yaml below)
+    num_model: 64               # short chains on the current model, started at observed points
     model_sampler: train_negatives
   mcmc_sampler: train_mcmc
   point_jitter_voxels: 0.1      # paper: 0.1 voxel

@@ -21,7 +21,16 @@ costs one softmax per head, and is differentiable end to end, so training
 moves the query points and their weights by the same gradient that shapes
 the descriptors (the reference's selection step passes no gradient to the
 point locations). A diffuse head can put its centroid off the surface; the
-energy then sees the vacuum there, which training penalises.
+energy then sees the vacuum there, which training penalises. The shipped
+place configs use the other selection, ``farthest_points``: K grasp points
+spread by farthest-point sampling (distances only, so equivariant), weighted
+by a softmax of a learned per-point score. Either way the descriptors are
+multiplied by a learned gain per degree (a scalar, so equivariant).
+
+Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
+the pose that puts the heaviest query point on x and rotates its type-1
+descriptors onto the key field's at x (weighted Kabsch, closed form). These
+candidates land on the narrow grasp modes that random starts almost never hit.
 
 Energy: E(T) = (1 / tau) sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
 c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
@@ -49,6 +58,7 @@ and segmented, so this is wanted.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,6 +183,14 @@ class EDFModel(nn.Module):
             self.query_field = _field(config.query_field, self.irreps_descriptor)
             heads = o3.Irreps(f"{2 * config.num_query_points}x0e")
             self.grasp_encoder = _encoder(config.grasp_encoder, self.query_field.irreps_in + heads)
+            # Query descriptors come out of an encoder several times longer than the key
+            # field's; a learned gain per degree (a scalar: equivariant) starts them at the
+            # key field's scale, so poses differ by more than a constant |psi|^2.
+            degrees = self.irreps_descriptor.lmax + 1
+            self.log_query_gain = nn.Parameter(
+                torch.full((degrees,), math.log(config.descriptor_init_std))
+            )
+            self.log_weight_gain = nn.Parameter(torch.zeros(()))  # sharpens the query weights
 
     # ------------------------------------------------------------------ helpers
 
@@ -265,14 +283,19 @@ class EDFModel(nn.Module):
         if self.config.query_selection == "farthest_points":
             index = farthest_point_indices(points_cm.detach(), heads)
             query_points = points_cm[index]
-            weights = torch.softmax(scores[index, 0], dim=0)
+            weights = torch.softmax(scores[index, 0] * torch.exp(self.log_weight_gain), dim=0)
         else:
             # (N, K), invariant
             attention = torch.softmax(scores * self.config.query_attention_scale, dim=0)
             query_points = attention.T @ points_cm  # (K, 3), equivariant
             weights = torch.softmax((attention * logits).sum(0), dim=0)
-        descriptors = self.query_field(encoded, query_points)
+        descriptors = self.query_field(encoded, query_points) * self._query_gains()
         return GraspEncoding(query_points, descriptors, weights)
+
+    def _query_gains(self) -> Tensor:
+        """(D,) the per-degree query gains, one per descriptor component."""
+        gains = torch.exp(self.log_query_gain)
+        return torch.cat([gains[ir.l].expand(mul * ir.dim) for mul, ir in self.irreps_descriptor])
 
     def encode_grasp(self, cloud: PointCloud | None = None) -> GraspEncoding:
         """Voxel-downsample (``config.grasp_voxel_size_m``) and encode a grasp cloud."""

@@ -189,7 +189,7 @@ class Episode:
         best = None
         for T_goal in self.task.place_targets(self.world, self.scene.target):
             T = T_goal @ np.linalg.inv(T_gripper_object)
-            if not self._reachable(T) or not self._place_clear(T):
+            if not self._reachable(T) or self._place_collisions(T):
                 continue
             angle = np.linalg.norm(
                 Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec()
@@ -226,19 +226,19 @@ class Episode:
         finally:
             self.gripper.teleport(saved)
 
-    def _place_clear(self, T: np.ndarray) -> bool:
-        """Whether the gripper clears everything but the held object at ``T`` and on retreat.
+    def _place_collisions(self, T: np.ndarray) -> list[str]:
+        """What the gripper (not the held object) hits at ``T`` or on its retreat from it.
 
         (A mug hangs with its axis about horizontal, so the gripper holding its rim
         points sideways and, on one of the two sides, its palm sat on the scene.)
         """
         saved = self.gripper.pose()
+        hits = set()
         try:
             for pose in (T, self._retreat_pose(T)):
                 self.gripper.teleport(pose)
-                if any(d < 0.002 for n, d in self._clearances().items() if n != TARGET):
-                    return False
-            return True
+                hits |= {n for n, d in self._clearances().items() if n != TARGET and d < 0.002}
+            return sorted(hits)
         finally:
             self.gripper.teleport(saved)
 
@@ -267,7 +267,12 @@ class Episode:
             self.gripper.teleport(saved)
 
     def place_precheck(self, T_world_gripper: np.ndarray) -> str:
-        """Why a place would be refused before any motion (invalid or unreachable), or ''."""
+        """Why a place would be refused before any motion, or ''.
+
+        The planner's checks: a valid pose, inside the reach box (with its pre-place
+        pose), the gripper clear of the scene at the place pose and on its retreat
+        (the held object may touch: it is being put somewhere). Nothing moves.
+        """
         why = _check_pose(T_world_gripper)
         if why:
             return f"invalid place pose: {why}"
@@ -277,6 +282,9 @@ class Episode:
         )
         if not self._reachable(T) or not self._reachable(pre):
             return "unreachable: place pose outside the gripper's reach box"
+        hits = self._place_collisions(T)
+        if hits:
+            return f"place pose: gripper collides with {', '.join(hits)}"
         return ""
 
     def _pick_precheck(self, T) -> str:

@@ -18,6 +18,7 @@ from edf_ros.geometry import (
     random_rotation,
     random_transform,
     se3_exp,
+    so3_exp,
     transform_inverse,
     transform_points,
 )
@@ -80,6 +81,12 @@ def make_model(config: EDFConfig, dtype=F64) -> EDFModel:
 @pytest.fixture(scope="module")
 def pick_model() -> EDFModel:
     return make_model(small_config("pick"))
+
+
+@pytest.fixture(scope="module")
+def pick_multi_model() -> EDFModel:
+    points = ((0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, -0.5))
+    return make_model(small_config("pick", pick_query_points_cm=points))
 
 
 @pytest.fixture(scope="module")
@@ -178,7 +185,9 @@ def test_encoder_is_rotation_equivariant(place_model):
 # ---------------------------------------------------------------- equivariance
 
 
-@pytest.mark.parametrize("name", ["pick_model", "place_model", "place_fps_model", "type0_model"])
+@pytest.mark.parametrize(
+    "name", ["pick_model", "pick_multi_model", "place_model", "place_fps_model", "type0_model"]
+)
 def test_left_equivariance(name, request):
     model = request.getfixturevalue(name)
     scene, grasp, poses, delta = clouds()
@@ -195,6 +204,60 @@ def test_right_equivariance(name, request):
     reference = energy(model, scene, grasp, poses)
     moved_energy = energy(model, scene, moved(grasp, delta), poses @ transform_inverse(delta))
     assert_rel_close(moved_energy, reference, 1e-6)
+
+
+@pytest.mark.parametrize("name", ["pick_multi_model", "place_fps_model"])
+def test_aligned_poses_move_with_the_scene(name, request):
+    model = request.getfixturevalue(name)
+    scene, grasp, _, delta = clouds(seed=2)
+    anchors = scene[0][:12]
+
+    def aligned(scene_cloud, points):
+        encoded = model.encode_scene_points(*scene_cloud)
+        return model.aligned_poses(encoded, model.encode_grasp_points(*grasp), points)
+
+    reference = aligned(scene, anchors)
+    moved_poses = aligned(moved(scene, delta), transform_points(delta, anchors))
+    assert_rel_close(moved_poses, delta @ reference, 1e-6)
+    assert_rel_close(reference[:, :3, :3].det(), torch.ones(12, dtype=F64), 1e-9)
+
+
+def test_aligned_rotation_is_the_best_type1_fit(pick_multi_model):
+    """The Kabsch rotation: no nearby rotation maps the query's type-1 descriptors closer
+    to the key field's at the anchor (weighted by the channel weights)."""
+    model = pick_multi_model
+    scene, _, _, _ = clouds(seed=3)
+    encoded, grasp = model.encode_scene_points(*scene), model.encode_grasp_points(None)
+    anchor = scene[0][:1]
+    pose = model.aligned_poses(encoded, grasp, anchor)[0]
+    k = int(grasp.weights.argmax())
+    key = model.key_descriptors(encoded, anchor)[0]
+    lam = model.channel_weights()
+    start = model.irreps_descriptor[:1].dim  # the 0e block, then 2x1o
+    block = slice(start, start + 6)
+
+    def misfit(rotation):
+        key_vectors = key[block].reshape(2, 3)
+        query_vectors = grasp.descriptors[k, block].reshape(2, 3)
+        weights = lam[block].reshape(2, 3)[:, 0]
+        return (weights * (key_vectors - query_vectors @ rotation.T).square().sum(1)).sum()
+
+    best = misfit(pose[:3, :3])
+    flipped = so3_exp(torch.tensor([3.0, 0.0, 0.0], dtype=F64)) @ pose[:3, :3]
+    assert misfit(flipped) > best + 1e-3 * best.abs()  # the fit is not trivially flat
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        turn = so3_exp(0.2 * torch.randn(3, generator=generator, dtype=F64))
+        assert misfit(turn @ pose[:3, :3]) >= best - 1e-12
+
+
+def test_type0_model_has_no_aligned_poses(type0_model):
+    scene, grasp, _, _ = clouds()
+    encoded = type0_model.encode_scene_points(*scene)
+    assert (
+        type0_model.aligned_poses(encoded, type0_model.encode_grasp_points(*grasp), scene[0])
+        is None
+    )
 
 
 def test_left_equivariance_float32():

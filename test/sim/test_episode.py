@@ -117,3 +117,14 @@ def test_missed_grasp_and_bad_place_fail_cleanly(ci_config):
         assert episode.execute_pick(episode.expert_pick_pose("rim"))
         result = episode.execute_place(_pose([0.2, -0.2, 0.02]))  # down into the table
         assert not result and result.reason
+
+
+def test_place_pose_must_keep_the_gripper_clear_of_the_scene(ci_config):
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("rim"))
+        T = episode.expert_place_pose()
+        assert episode.place_precheck(T) == ""
+        low = T.copy()
+        low[2, 3] = 0.005  # the gripper down at the table
+        why = episode.place_precheck(low)
+        assert why.startswith("place pose: gripper collides with") and "table" in why
