@@ -28,7 +28,6 @@ place:
   mode: place
   temperature: 0.1
   use_colour: false
-  descriptor_init_std: 1.0   # initial gain on the query field's output (learned)
   query_selection: farthest_points   # spread over the grasp cloud (see EDFConfig)
   num_query_points: 24
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"

@@ -2,20 +2,22 @@
 # Select one by section name: `default` (fast, used by the nodes and `edf infer`) or `paper`.
 
 default:
-  num_chains: 100
-  init_candidates: 2000        # chains start at observed points, importance-resampled
+  # Starts on descriptor-aligned and surface-anchored candidates land on the modes, so
+  # the chains only explore locally: short MH with small proposals, short Langevin.
+  num_chains: 50
+  init_candidates: 1000        # chains start importance-resampled from candidates at points
   init_offset_std_m: 0.02
   temperature: 1.0
-  mh_steps: 100
-  mh_rotation_std_rad: 0.785   # 45 deg
-  mh_translation_std_m: 0.05
+  mh_steps: 20
+  mh_rotation_std_rad: 0.3     # 17 deg
+  mh_translation_std_m: 0.01
   resample: true               # sharpens toward the lowest-energy chains (p^2), for inference
-  langevin_steps: 50
+  langevin_steps: 20
   langevin_rotation_dt: 0.001
   langevin_translation_dt: 1.0e-5
   langevin_max_rotation_step_rad: 0.2
   langevin_max_translation_step_m: 0.02
-  refine_steps: 30
+  refine_steps: 20
   refine_rotation_lr: 0.02
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
@@ -81,3 +83,4 @@ train_negatives:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
+

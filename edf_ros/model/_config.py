@@ -109,11 +109,10 @@ class EDFConfig:
     (where the object's wall must be, where free space must be) make the gripper's
     orientation visible through positions too, not only through type-l > 0 descriptors."""
     descriptor_init_std: float = 0.1
-    """Scale of the query descriptors at initialisation: pick, the std of the learned
-    descriptors; place, the initial gain on the query field's output. It should match the
-    key field's scale: a query descriptor much longer than any key descriptor makes every
-    energy the same large constant and leaves only a small cross term to discriminate
-    poses, which Adam shrinks slowly."""
+    """Pick: std of the learned query descriptors at initialisation. It should match the
+    scale of the key field (encoder features are O(0.1)): a query descriptor much longer
+    than any key descriptor makes every energy the same large constant and leaves
+    only a small cross term to discriminate poses, which Adam shrinks slowly."""
     query_selection: str = "attention"
     """Place: how query points come from the grasp cloud. "attention": one softmax-weighted
     centroid per head; "farthest_points": ``num_query_points`` grasp points spread by

@@ -24,8 +24,7 @@ point locations). A diffuse head can put its centroid off the surface; the
 energy then sees the vacuum there, which training penalises. The shipped
 place configs use the other selection, ``farthest_points``: K grasp points
 spread by farthest-point sampling (distances only, so equivariant), weighted
-by a softmax of a learned per-point score. Either way the descriptors are
-multiplied by a learned gain per degree (a scalar, so equivariant).
+by a softmax of a learned per-point score.
 
 Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
 the pose that puts the heaviest query point on x and rotates its type-1
@@ -58,7 +57,6 @@ and segmented, so this is wanted.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -183,14 +181,6 @@ class EDFModel(nn.Module):
             self.query_field = _field(config.query_field, self.irreps_descriptor)
             heads = o3.Irreps(f"{2 * config.num_query_points}x0e")
             self.grasp_encoder = _encoder(config.grasp_encoder, self.query_field.irreps_in + heads)
-            # Query descriptors come out of an encoder several times longer than the key
-            # field's; a learned gain per degree (a scalar: equivariant) starts them at the
-            # key field's scale, so poses differ by more than a constant |psi|^2.
-            degrees = self.irreps_descriptor.lmax + 1
-            self.log_query_gain = nn.Parameter(
-                torch.full((degrees,), math.log(config.descriptor_init_std))
-            )
-            self.log_weight_gain = nn.Parameter(torch.zeros(()))  # sharpens the query weights
 
     # ------------------------------------------------------------------ helpers
 
@@ -283,19 +273,14 @@ class EDFModel(nn.Module):
         if self.config.query_selection == "farthest_points":
             index = farthest_point_indices(points_cm.detach(), heads)
             query_points = points_cm[index]
-            weights = torch.softmax(scores[index, 0] * torch.exp(self.log_weight_gain), dim=0)
+            weights = torch.softmax(scores[index, 0], dim=0)
         else:
             # (N, K), invariant
             attention = torch.softmax(scores * self.config.query_attention_scale, dim=0)
             query_points = attention.T @ points_cm  # (K, 3), equivariant
             weights = torch.softmax((attention * logits).sum(0), dim=0)
-        descriptors = self.query_field(encoded, query_points) * self._query_gains()
+        descriptors = self.query_field(encoded, query_points)
         return GraspEncoding(query_points, descriptors, weights)
-
-    def _query_gains(self) -> Tensor:
-        """(D,) the per-degree query gains, one per descriptor component."""
-        gains = torch.exp(self.log_query_gain)
-        return torch.cat([gains[ir.l].expand(mul * ir.dim) for mul, ir in self.irreps_descriptor])
 
     def encode_grasp(self, cloud: PointCloud | None = None) -> GraspEncoding:
         """Voxel-downsample (``config.grasp_voxel_size_m``) and encode a grasp cloud."""
