@@ -174,7 +174,7 @@ def _ros(models, source, raw_scene, raw_grasp, config: BenchConfig, spacing: flo
     try:
         import edf_interfaces.srv  # noqa: F401 - fails early where the interfaces are missing
         from edf_ros.bench.inputs import resample_surface
-        from edf_ros.bench.ros import measure_infer_node
+        from edf_ros.bench.ros import NODE_PARAMS, measure_infer_node, measure_node_startup
     except ImportError as error:
         return {"error": f"ROS wheels or edf_interfaces not importable ({error})"}
     with tempfile.TemporaryDirectory(prefix="edf_bench_") as folder:
@@ -190,12 +190,19 @@ def _ros(models, source, raw_scene, raw_grasp, config: BenchConfig, spacing: flo
         base = int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 101))
         domain = 1 + (base + 37) % 101
         try:
-            return measure_infer_node(
+            result = measure_infer_node(
                 checkpoints, scene, raw_grasp, config.ros_calls, config.ros_sampler,
                 folder, domain, torch.get_num_threads(),
             )  # fmt: skip
         except RuntimeError as error:
             return {"error": str(error)}
+        result["other_nodes"] = {}
+        for name in NODE_PARAMS:
+            try:
+                result["other_nodes"][name] = measure_node_startup(name, domain)
+            except RuntimeError as error:
+                result["other_nodes"][name] = {"error": str(error)}
+        return result
 
 
 def _plain(config) -> dict:

@@ -250,4 +250,20 @@ def _ros_table(report: dict) -> list[str]:
             f"| {stage} | {t['successes']}/{t['calls']} | {_ms(t['round_trip'])} | "
             f"{_ms(t['inference'])} | {_ms(t['ros_overhead'])} |"
         )
-    return lines + ["", f"Overhead: {ros['overhead_note']}.", ""]
+    lines += ["", f"Overhead: {ros['overhead_note']}.", ""]
+    others = ros.get("other_nodes", {})
+    if others:
+        lines += [
+            "| other node | start-up until 'ready' (s) | peak RSS (MB) | ready means |",
+            "|---|---|---|---|",
+        ]
+        for name, r in others.items():
+            if "error" in r:
+                lines.append(f"| {name} | not measured: {r['error'].splitlines()[0]} | | |")
+            else:
+                lines.append(
+                    f"| {name} | {r['startup_until_ready_log_s']:.2f} | "
+                    f"{r['peak_rss_mb']:.0f} | {r['ready_means']} |"
+                )
+        lines.append("")
+    return lines

@@ -24,7 +24,7 @@ from edf_ros.bench.stats import summarize
 from edf_ros.geometry import PointCloud
 from edf_ros.paths import config_path
 
-__all__ = ["ros_environment", "measure_infer_node"]
+__all__ = ["measure_infer_node", "measure_node_startup", "ros_environment"]
 
 
 def ros_environment(domain_id: int) -> dict[str, str]:
@@ -177,4 +177,39 @@ def measure_infer_node(
         "overhead_note": "round trip minus the node's inference_time: DDS transport, "
         "(de)serialization, executor, and the node's PointCloud2 decode + crop + downsample "
         "of the clouds in the request",
+    }
+
+
+NODE_PARAMS = {
+    "perception_node": "perception_node.yaml",
+    "mock_robot_node": "mock_robot_node.yaml",
+}
+"""The other nodes whose start-up the bench measures, with their parameter files."""
+
+
+def measure_node_startup(node_name: str, domain_id: int, settle_s: float = 1.0) -> dict:
+    """Start ``node_name`` with its shipped parameters; time it to its 'ready' log line
+    (perception_node: subscriptions and latched publishers up; mock_robot_node: world
+    built and the first scene cloud published), keep its peak RSS for ``settle_s``
+    more seconds, then stop it."""
+    node = _Child(
+        [sys.executable, "-m", f"edf_ros.ros.{node_name}", "--ros-args", "--params-file",
+         str(config_path(NODE_PARAMS[node_name]))],
+        ros_environment(domain_id),
+    )  # fmt: skip
+    try:
+        ready = node.wait_for("]: ready", 120) - node.started
+        deadline = time.monotonic() + settle_s
+        while time.monotonic() < deadline:
+            node.sample_rss()
+            time.sleep(0.05)
+    finally:
+        code = node.stop()
+    return {
+        "startup_until_ready_log_s": ready,
+        "peak_rss_mb": node.peak_rss_kib / 1024,
+        "exit_code": code,
+        "ready_means": "subscribed, latched outputs advertised"
+        if node_name == "perception_node"
+        else "world built, first scene cloud published",
     }

@@ -51,6 +51,10 @@ def test_quick_bench_writes_json_markdown_and_plot(tmp_path):
     assert ros["startup_until_service_seen_s"] > 0 and ros["peak_rss_mb"] > 0
     assert ros["stages"]["pick"]["successes"] == ros["stages"]["pick"]["calls"]
     assert ros["stages"]["place"]["ros_overhead"]["n"] >= 1
+    for name in ("perception_node", "mock_robot_node"):
+        node = ros["other_nodes"][name]
+        assert "error" not in node, node.get("error")
+        assert node["startup_until_ready_log_s"] > 0 and node["peak_rss_mb"] > 0
     markdown = (tmp_path / "bench.md").read_text()
     assert markdown.startswith("# edf bench (quick)") and "| stage |" in markdown
     assert (tmp_path / "bench.png").stat().st_size > 0
