@@ -9,6 +9,8 @@ infer_node:
     continuous: false         # true: sample on every processed scene/grasp cloud, publish targets
     max_pending: 4            # requests queued behind the running one; more get 'busy'
     torch_threads: 0
+    reach_min: [-0.5, -0.5, -0.01]   # the robot's reachable box for the gripper origin
+    reach_max: [0.5, 0.5, 0.9]       # (the mock robot's); [] and [] for no limit
     perception:               # how clouds sent inside service requests are processed
       planning_frame: world
       gripper_frame: gripper

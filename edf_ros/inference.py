@@ -34,8 +34,15 @@ class InferenceConfig:
     """Requests allowed to wait while one runs; more are answered 'busy'."""
     torch_threads: int = 0
     """torch intra-op threads (0: torch's default, one per core)."""
+    reach_min: tuple[float, ...] = ()
+    """Lower corner of the box the robot can reach with the gripper origin (planning
+    frame, metres); poses are sampled only inside it. Empty: no limit."""
+    reach_max: tuple[float, ...] = ()
+    """Upper corner of that box."""
 
     def __post_init__(self) -> None:
+        if len(self.reach_min) != len(self.reach_max) or len(self.reach_min) not in (0, 3):
+            raise ValueError("reach_min and reach_max must both be empty or both [x, y, z]")
         if not self.task and not self.checkpoint_dir:
             raise ValueError("set task (for the shipped models) or checkpoint_dir")
         if self.num_samples < 1 or self.max_pending < 0 or self.torch_threads < 0:
@@ -57,4 +64,7 @@ def load_policy(config: InferenceConfig) -> EDFPolicy:
         sampler = load_sampler_config(config.sampler, config.sampling_file or None)
     except ValueError as error:
         raise PolicyError(f"sampling schedule '{config.sampler}': {error}") from error
-    return EDFPolicy.from_checkpoint_dir(directory, sampler)
+    policy = EDFPolicy.from_checkpoint_dir(directory, sampler)
+    if config.reach_min:
+        policy.reach_box = (config.reach_min, config.reach_max)
+    return policy

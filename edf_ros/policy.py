@@ -64,10 +64,19 @@ class EDFPolicy:
         models: ``{"pick": EDFModel, "place": EDFModel}`` (either may be absent).
         sampler: the sampling schedule.
         init_margin_m: chains start uniformly in the scene's bounding box grown by this.
+        reach_box: optional (low, high) corners of the box the robot can reach with the
+            gripper origin (planning frame, metres): poses are only sampled inside it
+            (intersected with the scene's grown box). The energy of a flat surface cannot
+            tell its two sides apart (a rotation maps a flat patch onto itself with its
+            normal flipped), so without it chains can settle under the table.
     """
 
     def __init__(
-        self, models: dict[str, EDFModel], sampler: SamplerConfig, init_margin_m: float = 0.05
+        self,
+        models: dict[str, EDFModel],
+        sampler: SamplerConfig,
+        init_margin_m: float = 0.05,
+        reach_box: tuple | None = None,
     ) -> None:
         unknown = set(models) - set(STAGES)
         if unknown:
@@ -77,6 +86,7 @@ class EDFPolicy:
                 raise PolicyError(f"the {stage} model was built for mode {model.config.mode!r}")
             model.eval()
         self.models, self.sampler, self.init_margin_m = models, sampler, init_margin_m
+        self.reach_box = reach_box
 
     @classmethod
     def from_checkpoint_dir(
@@ -109,6 +119,7 @@ class EDFPolicy:
         grasp: PointCloud | None = None,
         num_samples: int | None = None,
         seed: int | None = None,
+        reach_box: tuple | None = None,
     ) -> PoseCandidates:
         """Sample distinct gripper poses for ``stage``, best first.
 
@@ -118,6 +129,7 @@ class EDFPolicy:
             grasp: grasp cloud in the gripper frame (place only).
             num_samples: how many distinct poses to return (None: all found).
             seed: sampler seed (None: a fresh random one).
+            reach_box: (low, high) reachable box for this call (None: ``self.reach_box``).
 
         Raises:
             PolicyError: unknown stage, missing model, empty cloud.
@@ -146,6 +158,12 @@ class EDFPolicy:
 
         low = scene.xyz.min(axis=0) - self.init_margin_m
         high = scene.xyz.max(axis=0) + self.init_margin_m
+        reach = reach_box if reach_box is not None else self.reach_box
+        if reach is not None:
+            low = np.maximum(low, np.asarray(reach[0], dtype=float))
+            high = np.minimum(high, np.asarray(reach[1], dtype=float))
+            if np.any(low > high):
+                raise PolicyError("the scene lies outside the reachable box")
         generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
         anchors = scene_encoding.points_m
         pool = None

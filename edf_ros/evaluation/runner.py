@@ -88,7 +88,10 @@ def _stage(policy, episode, stage: str, grasp, seed: int):
     from edf_ros.policy import PolicyError
 
     try:
-        candidates = policy.infer(stage, episode.observe_scene(), grasp, seed=seed)
+        reach = (episode.config.execution.reach_min, episode.config.execution.reach_max)
+        candidates = policy.infer(
+            stage, episode.observe_scene(), grasp, seed=seed, reach_box=reach
+        )
     except PolicyError as error:
         return False, f"policy: {error}", float("nan"), None
     precheck = episode.pick_precheck if stage == "pick" else episode.place_precheck

@@ -123,6 +123,11 @@ class EDFConfig:
     """Place: the heads' point scores are multiplied by this before their softmax. Larger
     values start the heads on distinct grasp points instead of all at the centroid, which
     may sit in free space where the key field is the vacuum and gives no gradient."""
+    aligned_queries: int = 1
+    """Sampling starts (EDFModel.aligned_poses) put one of this many heaviest query points
+    on each observed point. Pick: the point between the fingertips is what touches the
+    object; place: which grasp point meets the target's surface is not known beforehand
+    (a mug's handle, a bowl's bottom), so all of them."""
     use_colour: bool = True
     """Feed the clouds' RGB to the encoders. False: geometry only (every point grey), for
     objects whose colour varies between instances more than the demonstrations show."""
@@ -155,6 +160,8 @@ class EDFConfig:
             raise ValueError("pick_query_points_cm must be a non-empty list of [x, y, z]")
         if not self.descriptor_init_std > 0:
             raise ValueError(f"descriptor_init_std must be > 0, got {self.descriptor_init_std}")
+        if self.aligned_queries < 1:
+            raise ValueError(f"aligned_queries must be >= 1, got {self.aligned_queries}")
         if self.num_query_points < 1:
             raise ValueError(f"num_query_points must be >= 1, got {self.num_query_points}")
 

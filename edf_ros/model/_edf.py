@@ -340,9 +340,10 @@ class EDFModel(nn.Module):
     ) -> Tensor | None:
         """Poses that match the descriptors at each anchor: candidate starts for sampling.
 
-        For every anchor x, the pose that puts the heaviest query point q on x and whose
-        rotation best maps that query's type-1 descriptors onto the key field's at x (a
-        weighted Kabsch fit, closed form). A random rotation lands near a narrow
+        For every anchor x, the pose that puts a query point q on x and whose rotation
+        best maps that query's type-1 descriptors onto the key field's at x (a weighted
+        Kabsch fit, closed form); q cycles over the ``config.aligned_queries`` heaviest
+        query points. A random rotation lands near a narrow
         grasp mode once in hundreds of tries and gradient steps turn a chain only tens of
         degrees, so sampling is much more reliable from these. Equivariant: moving the
         scene moves every pose with it.
@@ -363,21 +364,25 @@ class EDFModel(nn.Module):
             start += mul * ir.dim
         if not blocks:
             return None
-        k = int(torch.argmax(grasp.weights))
         anchors_cm = torch.as_tensor(anchors_m, dtype=self.dtype) * CM_PER_M
+        # anchor i is matched to the i-th (cyclically) of the heaviest query points
+        heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
+        k = heaviest[torch.arange(len(anchors_cm), device=anchors_cm.device) % len(heaviest)]
         phi = self.key_field(scene.key, anchors_cm)
         lam = self.channel_weights()
         key = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1)  # (N, C, 3)
-        query = torch.cat([grasp.descriptors[k, b].reshape(-1, 3) for b in blocks], 0)  # (C, 3)
+        query = torch.cat(
+            [grasp.descriptors[:, b].reshape(len(grasp.weights), -1, 3) for b in blocks], 1
+        )[k]  # (N, C, 3)
         weight = torch.cat([lam[b].reshape(-1, 3)[:, 0] for b in blocks])  # (C,)
         # min_R sum_c w_c |key_c - R query_c|^2: R = V diag(1, 1, det) U^T, H = U S V^T
-        h = torch.einsum("c,ci,ncj->nij", weight, query, key)
+        h = torch.einsum("c,nci,ncj->nij", weight, query, key)
         u, _, vt = torch.linalg.svd(h)
         sign = torch.sign(torch.linalg.det(vt.transpose(1, 2) @ u.transpose(1, 2)))
         correction = torch.ones(len(h), 3, dtype=h.dtype, device=h.device)
         correction[:, 2] = torch.where(sign == 0, torch.ones_like(sign), sign)
         rotation = vt.transpose(1, 2) @ (correction[:, :, None] * u.transpose(1, 2))
-        translation = anchors_cm - rotation @ grasp.query_points_cm[k]
+        translation = anchors_cm - (rotation @ grasp.query_points_cm[k][..., None])[..., 0]
         poses = torch.zeros(len(h), 4, 4, dtype=h.dtype, device=h.device)
         poses[:, :3, :3] = rotation
         poses[:, :3, 3] = translation / CM_PER_M

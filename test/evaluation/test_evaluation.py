@@ -16,8 +16,9 @@ class FixedPosePolicy:
         self.pose = pose
         self.calls = []
 
-    def infer(self, stage, scene, grasp=None, num_samples=None, seed=None):
+    def infer(self, stage, scene, grasp=None, num_samples=None, seed=None, reach_box=None):
         self.calls.append((stage, len(scene), None if grasp is None else len(grasp)))
+        self.reach_box = reach_box
         return PoseCandidates(
             self.pose[None], np.zeros(1), np.ones(1, int), scene.frame_id, {"total": 0.01}
         )
@@ -45,6 +46,7 @@ def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
     assert not result.pick_success and result.pick_reason
     assert not result.place_success and result.place_reason == "pick failed"
     assert [c[0] for c in policy.calls] == ["pick"] and policy.calls[0][1] > 100
+    assert policy.reach_box is not None  # the robot's reach limits where poses are sampled
     assert (tmp_path / "trial.png").exists()
     refused = run_trial(RefusingPolicy(), "mug", "upright", seed=3)
     assert refused.pick_reason == "policy: no pick model loaded"
