@@ -48,11 +48,14 @@ demo: setup
 	$(PY) -m edf_ros.ros.demo --task mug --scenario full --episodes $(EPISODES)
 
 # Regenerate the shipped models: 10 demonstrations and a training run per task.
+# The plate tasks place with colour (config/model.yaml, section place_colour).
 TASKS ?= mug bowl bottle
 models: setup
 	for task in $(TASKS); do \
+	  case $$task in bowl|bottle) sections="--model-section place=place_colour";; *) sections="";; esac; \
 	  $(VENV)/bin/edf demos --task $$task --n 10 --mode rim --out data/demos/$$task && \
-	  $(VENV)/bin/edf train --task $$task --demos data/demos/$$task --out models/$$task || exit 1; \
+	  $(VENV)/bin/edf train --task $$task --demos data/demos/$$task --out models/$$task $$sections \
+	    || exit 1; \
 	done
 
 clean:

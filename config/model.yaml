@@ -24,12 +24,13 @@ pick:
     directional_channels: 2
     cell_fraction: 0.5
 
-place:
+place: &place
   mode: place
   temperature: 0.1
   use_colour: false
   query_selection: farthest_points   # spread over the grasp cloud (see EDFConfig)
   num_query_points: 24
+  aligned_queries: 24   # sampling starts try every query point on the scene's points
   descriptor_irreps: "10x0e+10x1o+4x2e+2x3o"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
@@ -57,3 +58,10 @@ place:
     radius_cm: 2.5
     directional_channels: 2
     cell_fraction: 0.5
+
+# Place for the plate tasks (bowl, bottle): the plate is a thin disc on a flat table,
+# nearly invisible to geometry alone, so colour is used (bowl place, 10 held-out trials:
+# 5/10 with colour, 2/10 without). `edf train --model-section place=place_colour`.
+place_colour:
+  <<: *place
+  use_colour: true

@@ -1,9 +1,15 @@
 # Type-0-only ablation (the paper's NDF-like baseline): same model, descriptors 74x0e.
-# Everything else as in model.yaml, so differences come from the descriptor types alone.
+# Everything else as in model.yaml, so differences come from the descriptor types alone
+# (type-0 descriptors carry no rotation, so sampling starts are surface-anchored only).
 # Radii are centimetres (the model works in cm); voxel sizes are metres.
 pick:
   mode: pick
-  temperature: 0.1
+  temperature: 0.1      # energy = distance / 0.1: sharp from the start (see EDFConfig)
+  use_colour: false     # geometry only: object colours vary by instance (see EDFConfig)
+  # gripper frame, cm: between the fingertips, beside them (where the wall goes), up the
+  # fingers and at the palm (where free space must be); positions are then learned
+  pick_query_points_cm: [[0, 0, 0], [0, 0, -4], [0, 0, -8], [0, 2, -2], [0, -2, -2]]
+  descriptor_init_std: 0.1
   descriptor_irreps: "74x0e"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
@@ -20,13 +26,16 @@ pick:
     directional_channels: 2
     cell_fraction: 0.5
 
-place:
+place: &place
   mode: place
   temperature: 0.1
+  use_colour: false
+  query_selection: farthest_points   # spread over the grasp cloud (see EDFConfig)
+  num_query_points: 24
+  aligned_queries: 24   # sampling starts try every query point on the scene's points
   descriptor_irreps: "74x0e"
   scene_voxel_size_m: 0.017
   grasp_voxel_size_m: 0.014
-  num_query_points: 4
   scene_encoder:
     irreps_hidden: "10x0e+10x1o+5x2e+3x3o"
     lmax: 3
@@ -51,3 +60,10 @@ place:
     radius_cm: 2.5
     directional_channels: 2
     cell_fraction: 0.5
+
+# Place for the plate tasks (bowl, bottle): the plate is a thin disc on a flat table,
+# nearly invisible to geometry alone, so colour is used (bowl place, 10 held-out trials:
+# 5/10 with colour, 2/10 without). `edf train --model-section place=place_colour`.
+place_colour:
+  <<: *place
+  use_colour: true

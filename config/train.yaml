@@ -27,7 +27,7 @@ pick:
 place:
   iterations: 150
   demos_per_iteration: 1
-  learning_rate: 0.005
+  learning_rate: 0.01          # mug place, 11 trials: 0.005 -> 0.2-0.27, 0.01 -> 6/11
   estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
   temperature: 1.0
   negatives:

@@ -56,6 +56,14 @@ def parse_args(argv):
         "--train-config", type=Path, default=None, help="default: config/train.yaml"
     )
     parser.add_argument(
+        "--model-section",
+        action="append",
+        default=[],
+        metavar="STAGE=SECTION",
+        help="model config section for a stage (default: the stage's name), e.g. "
+        "place=place_colour",
+    )
+    parser.add_argument(
         "--iterations", type=int, default=None, help="override the config's iterations"
     )
     parser.add_argument(
@@ -72,13 +80,16 @@ def main(argv: list[str] | None = None) -> int:
     model_yaml = args.model_config or config_path("model.yaml")
     train_yaml = args.train_config or config_path("train.yaml")
     try:
+        sections = dict(item.split("=", 1) for item in args.model_section if "=" in item)
+        if len(sections) != len(args.model_section) or set(sections) - set(STAGES):
+            raise ValueError(f"--model-section takes STAGE=SECTION with a stage in {STAGES}")
         records = load_records(args.demos, args.task)
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "command.txt").write_text(
             "edf train " + shlex.join(sys.argv[2:] if argv is None else argv) + "\n"
         )
         for stage in args.stages:
-            model_config = load_model_config(model_yaml, stage)
+            model_config = load_model_config(model_yaml, sections.get(stage, stage))
             train_config = load_config(TrainConfig, train_yaml, stage)
             if args.iterations:
                 train_config = TrainConfig(

@@ -367,12 +367,15 @@ def test_yaml_configs_load_and_build():
     for path, section in [
         ("model.yaml", "pick"),
         ("model.yaml", "place"),
+        ("model.yaml", "place_colour"),
         ("model_type0.yaml", "pick"),
         ("model_type0.yaml", "place"),
+        ("model_type0.yaml", "place_colour"),
     ]:
         config = load_model_config(REPO / "config" / path, section)
-        assert config.mode == section
+        assert config.mode == section.split("_")[0]
     assert load_model_config(REPO / "config/model_type0.yaml", "place").irreps_descriptor.lmax == 0
+    assert load_model_config(REPO / "config/model.yaml", "place_colour").use_colour
 
 
 def test_config_rejects_bad_values():
