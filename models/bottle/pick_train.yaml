@@ -7,17 +7,15 @@ negatives:
   num_near: 128
   num_far: 96
   near_rotation_std_rad:
-  - 0.1
   - 0.3
   - 0.8
   - 2.0
   near_translation_std_m:
-  - 0.005
   - 0.015
   - 0.04
   - 0.1
   far_margin_m: 0.05
-  num_model: 32
+  num_model: 64
   model_sampler: train_negatives
 mcmc_sampler: train_mcmc
 point_jitter_voxels: 0.1

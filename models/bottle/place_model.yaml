@@ -27,6 +27,13 @@ query_field:
   directional_channels: 2
   cell_fraction: 0.5
 num_query_points: 24
+pick_query_points_cm:
+- - 0.0
+  - 0.0
+  - 0.0
+descriptor_init_std: 0.1
 query_selection: farthest_points
 query_attention_scale: 1.0
+aligned_queries: 24
+use_colour: true
 temperature: 0.1

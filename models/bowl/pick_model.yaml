@@ -27,6 +27,24 @@ query_field:
   directional_channels: 2
   cell_fraction: 0.5
 num_query_points: 4
+pick_query_points_cm:
+- - 0.0
+  - 0.0
+  - 0.0
+- - 0.0
+  - 0.0
+  - -4.0
+- - 0.0
+  - 0.0
+  - -8.0
+- - 0.0
+  - 2.0
+  - -2.0
+- - 0.0
+  - -2.0
+  - -2.0
+descriptor_init_std: 0.1
 query_selection: attention
 query_attention_scale: 1.0
+use_colour: false
 temperature: 0.1
