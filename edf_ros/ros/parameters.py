@@ -12,6 +12,7 @@ import typing
 from typing import Any, TypeVar
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from edf_ros.config import config_from_dict
 
@@ -40,7 +41,12 @@ def _declare(node: Node, cls: type, prefix: str) -> dict[str, Any]:
             values[name] = _declare(node, annotation, f"{prefix}{name}.")
             continue
         ros_default = _ros_default(default, annotation)
+        if ros_default == [] and typing.get_args(annotation)[:1] == (float,):
+            # an empty list has no ROS type of its own (rclpy takes it for bytes)
+            ros_default = Parameter.Type.DOUBLE_ARRAY
         value = node.declare_parameter(prefix + name, ros_default).value
+        if value is None:  # typed, no value given: the dataclass default
+            value = default
         values[name] = (
             list(value)
             if not isinstance(value, (str, bytes)) and hasattr(value, "__len__")
