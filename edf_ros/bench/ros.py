@@ -181,20 +181,19 @@ def measure_infer_node(
 
 
 NODE_PARAMS = {
-    "perception_node": "perception_node.yaml",
-    "mock_robot_node": "mock_robot_node.yaml",
+    "perception_node": ("perception_node.yaml", "subscribed, latched outputs advertised"),
+    "mock_robot_node": ("mock_robot_node.yaml", "world built, first scene cloud published"),
 }
-"""The other nodes whose start-up the bench measures, with their parameter files."""
+"""The other nodes whose start-up the bench measures: parameter file, what 'ready' means."""
 
 
 def measure_node_startup(node_name: str, domain_id: int, settle_s: float = 1.0) -> dict:
     """Start ``node_name`` with its shipped parameters; time it to its 'ready' log line
-    (perception_node: subscriptions and latched publishers up; mock_robot_node: world
-    built and the first scene cloud published), keep its peak RSS for ``settle_s``
-    more seconds, then stop it."""
+    (see ``NODE_PARAMS``), keep its peak RSS for ``settle_s`` more seconds, then stop it."""
+    params, ready_means = NODE_PARAMS[node_name]
     node = _Child(
         [sys.executable, "-m", f"edf_ros.ros.{node_name}", "--ros-args", "--params-file",
-         str(config_path(NODE_PARAMS[node_name]))],
+         str(config_path(params))],
         ros_environment(domain_id),
     )  # fmt: skip
     try:
@@ -209,7 +208,5 @@ def measure_node_startup(node_name: str, domain_id: int, settle_s: float = 1.0) 
         "startup_until_ready_log_s": ready,
         "peak_rss_mb": node.peak_rss_kib / 1024,
         "exit_code": code,
-        "ready_means": "subscribed, latched outputs advertised"
-        if node_name == "perception_node"
-        else "world built, first scene cloud published",
+        "ready_means": ready_means,
     }

@@ -21,10 +21,23 @@ __all__ = ["declare_config"]
 T = TypeVar("T")
 
 
+_ARRAY_TYPES = {
+    float: Parameter.Type.DOUBLE_ARRAY,
+    int: Parameter.Type.INTEGER_ARRAY,
+    str: Parameter.Type.STRING_ARRAY,
+    bool: Parameter.Type.BOOL_ARRAY,
+}
+
+
 def _ros_default(value: Any, annotation: Any) -> Any:
+    """The ROS default of a field: lists for tuples; for an empty tuple, its array type
+    (an empty list has no ROS type of its own: rclpy takes it for bytes)."""
     if isinstance(value, tuple):
         args = typing.get_args(annotation)
-        if args and args[0] is float:
+        item = args[0] if args else None
+        if not value and item in _ARRAY_TYPES:
+            return _ARRAY_TYPES[item]
+        if item is float:
             return [float(v) for v in value]
         return list(value)
     return value
@@ -40,12 +53,8 @@ def _declare(node: Node, cls: type, prefix: str) -> dict[str, Any]:
         if dataclasses.is_dataclass(annotation):
             values[name] = _declare(node, annotation, f"{prefix}{name}.")
             continue
-        ros_default = _ros_default(default, annotation)
-        if ros_default == [] and typing.get_args(annotation)[:1] == (float,):
-            # an empty list has no ROS type of its own (rclpy takes it for bytes)
-            ros_default = Parameter.Type.DOUBLE_ARRAY
-        value = node.declare_parameter(prefix + name, ros_default).value
-        if value is None:  # typed, no value given: the dataclass default
+        value = node.declare_parameter(prefix + name, _ros_default(default, annotation)).value
+        if value is None:  # declared by type only, no value given: the dataclass default
             value = default
         values[name] = (
             list(value)

@@ -64,8 +64,7 @@ class SamplerConfig:
             raise ValueError("num_chains must be at least 1")
         positive = (
             "temperature", "init_offset_std_m", "mh_rotation_std_rad", "mh_translation_std_m",
-            "langevin_rotation_dt",
-            "langevin_translation_dt", "langevin_max_rotation_step_rad",
+            "langevin_rotation_dt", "langevin_translation_dt", "langevin_max_rotation_step_rad",
             "langevin_max_translation_step_m", "refine_rotation_lr", "refine_translation_lr",
             "merge_translation_m", "merge_angle_rad",
         )  # fmt: skip

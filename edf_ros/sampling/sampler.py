@@ -6,9 +6,10 @@ Three stages, all chains batched:
    with ``init_candidates > 0``, chains importance-resampled from candidate
    poses scored in one batch: the caller's pool (the model's
    descriptor-aligned poses) and poses anchored at observed points. Narrow
-   grasp modes are rarely hit from uniform starts; measured on one mug pick
-   model, 10 held-out trials each: upright 7/10 picks from uniform starts,
-   10/10 from these; `full` 3/10 and 9/10;
+   grasp modes are rarely hit by random rotations; measured on one mug pick
+   model, 10 held-out trials each: upright 7/10 picks from anchored
+   random-rotation starts alone, 10/10 with the aligned pool added; `full`
+   3/10 and 9/10;
 1. Metropolis-Hastings with symmetric body-frame proposals (so the
    acceptance ratio is the energy ratio alone), then resampling by energy;
 2. Langevin dynamics in the (quaternion, translation) parametrization: the
