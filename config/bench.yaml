@@ -23,7 +23,7 @@ full:
   scene_sizes: [5000, 20000, 100000, 500000]
   sample_counts: [100, 1000, 10000]
   scaling_repeats: 2
-  scaling_steps: {mh_steps: 100, langevin_steps: 50, refine_steps: 30}  # = default
+  scaling_steps: {mh_steps: 20, langevin_steps: 20, refine_steps: 20}  # = default
   paper_schedule: measured
   paper_repeats: 2
   paper_model: true

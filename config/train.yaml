@@ -24,7 +24,7 @@ pick:
   checkpoint_every: 25
   seed: 0
 
-place:
+place: &place
   iterations: 150
   demos_per_iteration: 1
   learning_rate: 0.01          # mug place, 11 trials: 0.005 -> 0.2-0.27, 0.01 -> 6/11
@@ -46,3 +46,11 @@ place:
   voxel_resampling: true
   checkpoint_every: 25
   seed: 0
+
+# Place on a plate (bowl, bottle): also ask for a descriptor match at the demo (see
+# TrainConfig.demo_energy_weight). Bowl place, 32 trials with expert picks: 0 -> 10/32,
+# 0.05 -> 18/32; mug place, 31 trials: 0 -> 12/31, 0.05 -> 7/31, so the mug keeps `place`.
+# `edf train --train-section place=place_plate`.
+place_plate:
+  <<: *place
+  demo_energy_weight: 0.05

@@ -64,6 +64,14 @@ def parse_args(argv):
         "place=place_colour",
     )
     parser.add_argument(
+        "--train-section",
+        action="append",
+        default=[],
+        metavar="STAGE=SECTION",
+        help="training config section for a stage (default: the stage's name), e.g. "
+        "place=place_plate",
+    )
+    parser.add_argument(
         "--iterations", type=int, default=None, help="override the config's iterations"
     )
     parser.add_argument(
@@ -73,6 +81,14 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
+def _stage_sections(items: list[str], flag: str) -> dict[str, str]:
+    """``["place=place_colour"]`` to ``{"place": "place_colour"}``, checked."""
+    sections = dict(item.split("=", 1) for item in items if "=" in item)
+    if len(sections) != len(items) or set(sections) - set(STAGES):
+        raise ValueError(f"{flag} takes STAGE=SECTION with a stage in {STAGES}")
+    return sections
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.threads:
@@ -80,9 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     model_yaml = args.model_config or config_path("model.yaml")
     train_yaml = args.train_config or config_path("train.yaml")
     try:
-        sections = dict(item.split("=", 1) for item in args.model_section if "=" in item)
-        if len(sections) != len(args.model_section) or set(sections) - set(STAGES):
-            raise ValueError(f"--model-section takes STAGE=SECTION with a stage in {STAGES}")
+        sections = _stage_sections(args.model_section, "--model-section")
+        train_sections = _stage_sections(args.train_section, "--train-section")
         records = load_records(args.demos, args.task)
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "command.txt").write_text(
@@ -90,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         for stage in args.stages:
             model_config = load_model_config(model_yaml, sections.get(stage, stage))
-            train_config = load_config(TrainConfig, train_yaml, stage)
+            train_config = load_config(TrainConfig, train_yaml, train_sections.get(stage, stage))
             if args.iterations:
                 train_config = TrainConfig(
                     **{**train_config.__dict__, "iterations": args.iterations}

@@ -59,6 +59,11 @@ class TrainConfig:
     sampled partition function); 'mcmc': the paper's E(demo) - mean E(MCMC samples)."""
     temperature: float = 1.0
     """Energies are divided by this in the contrastive softmax."""
+    demo_energy_weight: float = 0.0
+    """Contrastive only: add this times E(demo) to the loss. The softmax alone is served as
+    well by inflating every energy (descriptor norms grow, the demo well narrows to a
+    spike no sampler finds) as by matching descriptors at the demo; this asks for a
+    match."""
     negatives: NegativeConfig = field(default_factory=NegativeConfig)
     """Negative poses of the contrastive estimator."""
     mcmc_sampler: str = "train_mcmc"
@@ -83,5 +88,7 @@ class TrainConfig:
             raise ValueError("learning_rate and temperature must be > 0")
         if self.point_jitter_voxels < 0 or self.colour_jitter < 0:
             raise ValueError("jitter scales must be >= 0")
+        if not self.demo_energy_weight >= 0:
+            raise ValueError(f"demo_energy_weight must be >= 0, got {self.demo_energy_weight!r}")
         if not math.isfinite(self.learning_rate):
             raise ValueError("learning_rate must be finite")

@@ -173,7 +173,7 @@ class _StageRun:
         energies = model.energy(torch.cat((demo[None], negatives)), scene_encoding, grasp_encoding)
         if cfg.estimator == "contrastive":
             logits = -energies / cfg.temperature
-            loss = -torch.log_softmax(logits, dim=0)[0]
+            loss = -torch.log_softmax(logits, dim=0)[0] + cfg.demo_energy_weight * energies[0]
         else:
             loss = energies[0] - energies[1:].mean()
         rank = (energies[1:] < energies[0]).double().mean().item()

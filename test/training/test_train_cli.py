@@ -9,6 +9,8 @@ def test_bad_model_section_is_refused_with_a_message(tmp_path, capsys):
     assert main([*args, "--model-section", "place"]) == 1
     assert "STAGE=SECTION" in capsys.readouterr().err
     assert main([*args, "--model-section", "grasp=place"]) == 1
+    assert main([*args, "--train-section", "place"]) == 1
+    assert "--train-section takes STAGE=SECTION" in capsys.readouterr().err
     assert not out.exists()  # nothing written
 
 

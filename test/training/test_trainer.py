@@ -118,3 +118,24 @@ def _train_until(model, examples, config, out_dir, stop_after):
             train_stage(model, examples, config, out_dir, "pick", progress=False)
     finally:
         trainer._StageRun.save = original
+
+
+def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path):
+    """Same seeds, one step: the first logged loss (taken before any update) grows by
+    exactly weight x E(demo)."""
+    first = {}
+    for weight in (0.0, 0.3):
+        torch.manual_seed(0)
+        config = TrainConfig(
+            iterations=1, demos_per_iteration=2, demo_energy_weight=weight,
+            negatives=NegativeConfig(num_near=16, num_far=16, num_model=0),
+        )  # fmt: skip
+        model = EDFModel(small_model_config())
+        first[weight] = train_stage(
+            model, examples, config, tmp_path / str(weight), "pick", progress=False
+        )[0]
+    assert first[0.3]["demo_energy"] == pytest.approx(first[0.0]["demo_energy"], rel=1e-6)
+    expected = first[0.0]["loss"] + 0.3 * first[0.0]["demo_energy"]
+    assert first[0.3]["loss"] == pytest.approx(expected, rel=1e-5)
+    with pytest.raises(ValueError, match="demo_energy_weight"):
+        TrainConfig(demo_energy_weight=-1.0)
