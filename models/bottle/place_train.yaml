@@ -3,6 +3,7 @@ demos_per_iteration: 1
 learning_rate: 0.01
 estimator: contrastive
 temperature: 1.0
+demo_energy_weight: 0.05
 negatives:
   num_near: 128
   num_far: 96
