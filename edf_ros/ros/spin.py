@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import faulthandler
+import os
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
@@ -16,6 +19,10 @@ __all__ = ["run_node"]
 
 # What a node constructor raises for bad parameters or files: reported, exit code 1.
 START_ERRORS = (ConfigError, PolicyError, ValueError, OSError)
+
+# Middleware teardown after a stop signal has, rarely, not returned (a DDS participant
+# waiting on a peer); past this the threads' stacks are dumped and the process exits.
+TEARDOWN_TIMEOUT_S = 8.0
 
 
 def run_node(
@@ -39,7 +46,34 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        watchdog = _teardown_watchdog(name)
         executor.shutdown(timeout_sec=5.0)  # do not wait forever on a running inference
         node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
+        faulthandler.cancel_dump_traceback_later()
     return 0
+
+
+def _teardown_watchdog(name: str) -> threading.Timer:
+    """Bound the teardown: a stop signal must stop the process.
+
+    faulthandler's own thread dumps every stack (it needs no GIL, so it works even if a
+    C call holds it); the timer, a moment later, says so and exits with 0, because the
+    node's own work has stopped by then and only the middleware is still closing.
+    """
+    faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=False)
+
+    def give_up() -> None:
+        print(
+            f"{name}: teardown did not finish in {TEARDOWN_TIMEOUT_S:.0f} s "
+            "(stacks above); exiting",
+            file=sys.stderr,
+            flush=True,
+        )
+        os._exit(0)
+
+    timer = threading.Timer(TEARDOWN_TIMEOUT_S + 0.5, give_up)
+    timer.daemon = True
+    timer.start()
+    return timer
