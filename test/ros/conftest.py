@@ -114,6 +114,8 @@ def start_process():
         if process.process.poll() is None:
             process.process.kill()
             process.process.wait()
+        # pytest shows this only for a failed test: every process's side of the story
+        print(f"--- {process.name} (exit {process.process.returncode}) ---\n{process.output}")
 
 
 def python_script(name: str) -> list[str]:
