@@ -1,6 +1,6 @@
-# EDF energy models (edf_ros.model.EDFConfig), one section per task stage.
+# EDF energy models (edf_ros.model.EDFConfig), one section per task stage (and variant).
 # Radii are centimetres (the model works in cm); voxel sizes are metres.
-pick:
+pick: &pick
   mode: pick
   temperature: 0.1      # energy = distance / 0.1: sharp from the start (see EDFConfig)
   use_colour: false     # geometry only: object colours vary by instance (see EDFConfig)
@@ -62,6 +62,23 @@ place: &place
 # Place for the plate tasks (bowl, bottle): the plate is a thin disc on a flat table,
 # nearly invisible to geometry alone, so colour is used (bowl place, 10 held-out trials:
 # 5/10 with colour, 2/10 without). `edf train --model-section place=place_colour`.
-place_colour:
+place_colour: &place_colour
   <<: *place
   use_colour: true
+
+# The type-0-only ablation (the paper's NDF-like baseline, Table III): each section above
+# with 74 type-0 descriptor channels (the dimension of 10x0e+10x1o+4x2e+2x3o) and nothing
+# else changed, so differences come from the descriptor types alone (no type-1 part: no
+# rotation can be read from a descriptor, so sampling starts are surface-anchored only).
+# `edf train --model-section pick=pick_type0 --model-section place=place_type0`.
+pick_type0:
+  <<: *pick
+  descriptor_irreps: "74x0e"
+
+place_type0:
+  <<: *place
+  descriptor_irreps: "74x0e"
+
+place_colour_type0:
+  <<: *place_colour
+  descriptor_irreps: "74x0e"

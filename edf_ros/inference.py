@@ -64,7 +64,5 @@ def load_policy(config: InferenceConfig) -> EDFPolicy:
         sampler = load_sampler_config(config.sampler, config.sampling_file or None)
     except ValueError as error:
         raise PolicyError(f"sampling schedule '{config.sampler}': {error}") from error
-    policy = EDFPolicy.from_checkpoint_dir(directory, sampler)
-    if config.reach_min:
-        policy.reach_box = (config.reach_min, config.reach_max)
-    return policy
+    reach_box = (config.reach_min, config.reach_max) if config.reach_min else None
+    return EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box)

@@ -90,7 +90,10 @@ class EDFPolicy:
 
     @classmethod
     def from_checkpoint_dir(
-        cls, directory: str | os.PathLike, sampler: SamplerConfig | None = None
+        cls,
+        directory: str | os.PathLike,
+        sampler: SamplerConfig | None = None,
+        reach_box: tuple | None = None,
     ) -> EDFPolicy:
         """Load ``pick.pt`` and ``place.pt`` from ``directory`` (at least one must exist).
 
@@ -110,7 +113,7 @@ class EDFPolicy:
                     raise PolicyError(f"cannot load {path}: {error}") from error
         if not models:
             raise PolicyError(f"{directory} holds neither pick.pt nor place.pt")
-        return cls(models, sampler or load_sampler_config())
+        return cls(models, sampler or load_sampler_config(), reach_box=reach_box)
 
     def infer(
         self,

@@ -6,7 +6,8 @@ import faulthandler
 import os
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -46,17 +47,16 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        watchdog = _teardown_watchdog(name)
-        executor.shutdown(timeout_sec=5.0)  # do not wait forever on a running inference
-        node.destroy_node()
-        rclpy.try_shutdown()
-        watchdog.cancel()
-        faulthandler.cancel_dump_traceback_later()
+        with bounded_teardown(name):
+            executor.shutdown(timeout_sec=5.0)  # do not wait forever on a running inference
+            node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 
-def _teardown_watchdog(name: str) -> threading.Timer:
-    """Bound the teardown: a stop signal must stop the process.
+@contextmanager
+def bounded_teardown(name: str) -> Iterator[None]:
+    """Bound the teardown inside the block: a stop signal must stop the process.
 
     faulthandler's own thread dumps every stack (it needs no GIL, so it works even if a
     C call holds it); the timer, a moment later, says so and exits with 0, because the
@@ -76,4 +76,8 @@ def _teardown_watchdog(name: str) -> threading.Timer:
     timer = threading.Timer(TEARDOWN_TIMEOUT_S + 0.5, give_up)
     timer.daemon = True
     timer.start()
-    return timer
+    try:
+        yield
+    finally:
+        timer.cancel()
+        faulthandler.cancel_dump_traceback_later()

@@ -368,13 +368,13 @@ def test_yaml_configs_load_and_build():
         ("model.yaml", "pick"),
         ("model.yaml", "place"),
         ("model.yaml", "place_colour"),
-        ("model_type0.yaml", "pick"),
-        ("model_type0.yaml", "place"),
-        ("model_type0.yaml", "place_colour"),
+        ("model.yaml", "pick_type0"),
+        ("model.yaml", "place_type0"),
+        ("model.yaml", "place_colour_type0"),
     ]:
         config = load_model_config(REPO / "config" / path, section)
         assert config.mode == section.split("_")[0]
-    assert load_model_config(REPO / "config/model_type0.yaml", "place").irreps_descriptor.lmax == 0
+    assert load_model_config(REPO / "config/model.yaml", "place_type0").irreps_descriptor.lmax == 0
     assert load_model_config(REPO / "config/model.yaml", "place_colour").use_colour
 
 

@@ -8,17 +8,16 @@ HANGING_TEARDOWN = """
 import time
 import edf_ros.ros.spin as spin
 spin.TEARDOWN_TIMEOUT_S = 0.5
-spin._teardown_watchdog("stuck_node")
-time.sleep(60)  # a teardown that never returns
+with spin.bounded_teardown("stuck_node"):
+    time.sleep(60)  # a teardown that never returns
 """
 
 QUICK_TEARDOWN = """
-import faulthandler, time
+import time
 import edf_ros.ros.spin as spin
 spin.TEARDOWN_TIMEOUT_S = 0.5
-watchdog = spin._teardown_watchdog("quick_node")
-watchdog.cancel()
-faulthandler.cancel_dump_traceback_later()
+with spin.bounded_teardown("quick_node"):
+    pass
 time.sleep(1.5)
 print("still here")
 """
