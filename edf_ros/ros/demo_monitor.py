@@ -11,7 +11,7 @@ from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
 from edf_interfaces.msg import ExecutionResult
-from edf_ros.ros.qos import LATCHED, RELIABLE
+from edf_ros.ros.qos import LATCHED, RESULTS
 
 
 class DemoMonitor(Node):
@@ -28,7 +28,7 @@ class DemoMonitor(Node):
         }
         for topic, (kind, text) in topics.items():
             self.create_subscription(kind, topic, lambda m, t=text: self.say(t, m), LATCHED)
-        self.create_subscription(ExecutionResult, "execution_result", self.on_result, RELIABLE)
+        self.create_subscription(ExecutionResult, "execution_result", self.on_result, RESULTS)
         self.reset_client = self.create_client(Trigger, "/mock_robot_node/reset")
 
     def say(self, text: str, msg=None) -> None:

@@ -21,7 +21,7 @@ from edf_interfaces.msg import ExecutionResult
 from edf_ros.ros.conversions import pose_msg_to_transform, transform_to_pose_msg
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import cloud_to_msg
-from edf_ros.ros.qos import LATCHED, RELIABLE
+from edf_ros.ros.qos import LATCHED, RESULTS
 from edf_ros.ros.spin import run_node
 from edf_ros.sim.robot import MockRobot, MockRobotConfig
 
@@ -36,7 +36,7 @@ class MockRobotNode(Node):
             k: self.create_publisher(PointCloud2, f"{k}_cloud_raw", LATCHED)
             for k in ("scene", "grasp")
         }
-        self.results = self.create_publisher(ExecutionResult, "execution_result", RELIABLE)
+        self.results = self.create_publisher(ExecutionResult, "execution_result", RESULTS)
         # 'target': execute each PoseStamped on <stage>_target; 'candidates': take the ranked
         # PoseArray on <stage>_candidates and execute the best one the planner accepts.
         self.input = self.declare_parameter("input", "target").value

@@ -8,7 +8,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-__all__ = ["LATCHED", "RELIABLE", "qos_by_name"]
+__all__ = ["LATCHED", "RELIABLE", "RESULTS", "qos_by_name"]
 
 # Processed clouds and targets: a late joiner (RViz, a restarted node) gets the latest.
 LATCHED = QoSProfile(
@@ -18,6 +18,14 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Execution results: the robot may report a stage before DDS discovery has matched a
+# monitor that started earlier; transient-local delivers the last ten on the match.
+RESULTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 def qos_by_name(name: str) -> QoSProfile:

@@ -3,9 +3,9 @@
 import sys
 
 from first_message import print_first_message
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from edf_interfaces.msg import ExecutionResult
+from edf_ros.ros.qos import RESULTS
 
 
 def summary(msg) -> dict:
@@ -23,7 +23,7 @@ if __name__ == "__main__":
             "execution_result_listener",
             ExecutionResult,
             "execution_result",
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+            RESULTS,
             summary,
         )
     )

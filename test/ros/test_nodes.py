@@ -124,9 +124,6 @@ def test_nodes_stop_cleanly_on_signals(start_process, tiny_models, sig):
         assert process.stop(sig) == 0, process.output
 
 
-# Four processes on real DDS: one fresh-clone CI run in about ten saw no ExecutionResult
-# within 240 s (not reproduced); one retry, and the nodes' outputs are printed on failure.
-@pytest.mark.flaky(reruns=1)
 def test_one_episode_runs_to_an_execution_result(start_process, script_command, tiny_models):
     start_process(node_command("edf_ros.ros.perception_node", "input_qos:=latched"), "perception")
     infer_node(start_process, tiny_models, "continuous:=true")
@@ -136,7 +133,24 @@ def test_one_episode_runs_to_an_execution_result(start_process, script_command, 
         node_command("edf_ros.ros.mock_robot_node", "sim_profile:=ci", "scenario:=upright"),
         "robot",
     )
-    result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=240).group(1))
+    result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=180).group(1))
     assert result["task"] == "pick"
     assert result["success"] or result["reason"], result
     assert result["frame_id"] == "world"
+
+
+def test_a_monitor_that_joins_late_still_gets_the_result(start_process, script_command):
+    # CI saw the robot report a pick before DDS had matched a listener started earlier;
+    # results are transient-local so the match delivers them. Joining after the report
+    # is the same race, made certain.
+    robot = start_process(
+        node_command("edf_ros.ros.mock_robot_node", "sim_profile:=ci", "scenario:=upright"),
+        "robot",
+    )
+    robot.wait_for(r"\[mock_robot_node\]: ready", timeout=90)
+    start_process(script_command("pose_publisher.py") + ["pick_target", "camera_link"], "pose")
+    robot.wait_for(r"pick failed: pose in frame 'camera_link'", timeout=60)
+    listener = start_process(script_command("execution_result_listener.py"), "listener")
+    result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=60).group(1))
+    assert result["task"] == "pick" and not result["success"]
+    assert "camera_link" in result["reason"], result
