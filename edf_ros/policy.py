@@ -168,21 +168,23 @@ class EDFPolicy:
             if np.any(low > high):
                 raise PolicyError("the scene lies outside the reachable box")
         generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
-        anchors = scene_encoding.points_m
-        pool = None
-        if self.sampler.init_candidates:
-            count = (self.sampler.init_candidates,)
-            index = torch.randint(len(anchors), count, generator=generator)
-            with torch.no_grad():
-                pool = model.aligned_poses(scene_encoding, grasp_encoding, anchors[index])
+        with torch.no_grad():
+            pool = model.start_pool(
+                scene_encoding, grasp_encoding, self.sampler.init_candidates, generator
+            )
         result = sample_poses(
             energy,
             self.sampler,
             tuple(low),
             tuple(high),
             generator,
-            anchor_points=anchors,
+            anchor_points=scene_encoding.points_m,
             start_pool=pool,
+            anchor_body_points=(
+                grasp_encoding.query_points_m
+                if stage == "place" and self.sampler.anchor_query_points
+                else None
+            ),
         )
         timings.update(result.timings)
         timings["total"] = time.perf_counter() - start

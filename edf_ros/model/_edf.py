@@ -389,6 +389,22 @@ class EDFModel(nn.Module):
         poses[:, 3, 3] = 1
         return poses
 
+    def start_pool(
+        self, scene: SceneEncoding, grasp: GraspEncoding, count: int, generator: torch.Generator
+    ) -> Tensor | None:
+        """``count`` descriptor-aligned poses (:meth:`aligned_poses`) at scene points drawn
+        at random: the sampler's candidate starts, at inference and for training negatives
+        alike (so training meets the spurious minima inference will start from).
+
+        Returns:
+            (count, 4, 4) poses, or None (no type-1 descriptors, or no scene points).
+        """
+        anchors = scene.points_m
+        if count <= 0 or len(anchors) == 0:
+            return None
+        index = torch.randint(len(anchors), (count,), generator=generator)
+        return self.aligned_poses(scene, grasp, anchors[index])
+
     def forward(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
         """Same as :meth:`energy`."""
         return self.energy(poses, scene, grasp)

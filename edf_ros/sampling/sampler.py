@@ -145,9 +145,12 @@ def _metropolis_hastings(energy_fn, poses, config, generator, box):
     return poses, energies
 
 
-def _importance_start(energy_fn, config, generator, init_frame, box, anchor_points, pool):
+def _importance_start(
+    energy_fn, config, generator, init_frame, box, anchor_points, pool, body_points
+):
     """Chains drawn by importance resampling from candidate starts: the caller's ``pool``
-    plus ``init_candidates`` poses with Haar rotations whose origins sit at observed points.
+    plus ``init_candidates`` poses with Haar rotations that put a body point (the origin,
+    or one of ``body_points`` drawn at random) at an observed point.
 
     Rotations and offsets are drawn in ``init_frame`` and the anchors are observed points,
     so the start moves with the scene like the uniform one (left equivariance).
@@ -164,7 +167,12 @@ def _importance_start(energy_fn, config, generator, init_frame, box, anchor_poin
             frame_rotation = init_frame[:3, :3].to(dtype)
             rotation = frame_rotation @ rotation
             offset = offset @ frame_rotation.T
-        candidates.append(transform_from_rt(rotation, anchors[index] + offset))
+        position = anchors[index] + offset
+        if body_points is not None and len(body_points):
+            body = torch.as_tensor(body_points, dtype=dtype)
+            chosen_body = body[torch.randint(len(body), (count,), generator=generator)]
+            position = position - (rotation @ chosen_body[..., None])[..., 0]
+        candidates.append(transform_from_rt(rotation, position))
     candidates = torch.cat(candidates)
     rotation, translation = transform_to_rt(candidates)
     candidates = transform_from_rt(rotation, box.project(translation))
@@ -280,6 +288,7 @@ def sample_poses(
     dtype: torch.dtype = torch.float32,
     anchor_points: Tensor | None = None,
     start_pool: Tensor | None = None,
+    anchor_body_points: Tensor | None = None,
 ) -> SampleResult:
     """Sample poses from exp(-E / T) and return distinct modes, best first.
 
@@ -296,6 +305,9 @@ def sample_poses(
         start_pool: (P, 4, 4) further candidate starts (e.g. the model's descriptor-aligned
             poses, :meth:`edf_ros.model.EDFModel.aligned_poses`), resampled with the
             anchored ones when ``config.init_candidates > 0``.
+        anchor_body_points: (M, 3) points in the pose's own frame (metres), one of which
+            each anchored start puts on its anchor (None: the origin). For place, the
+            query points: the held object, not the gripper, touches the scene.
     """
     timings = {}
     start = time.perf_counter()
@@ -311,6 +323,7 @@ def sample_poses(
             box,
             anchor_points,
             start_pool if has_pool else None,
+            anchor_body_points,
         )
     else:
         poses = random_transform(

@@ -29,6 +29,10 @@ class NegativeConfig:
     they find the spurious low-energy poses that fixed proposals never visit."""
     model_sampler: str = "train_negatives"
     """Section of config/sampling.yaml for the model-sample negatives."""
+    model_aligned_starts: bool = False
+    """Start the model-sample chains as inference does: from the model's
+    descriptor-aligned poses as well as the anchored random ones (``init_candidates``
+    of each), so the spurious minima that inference starts from are pushed up."""
 
     def __post_init__(self) -> None:
         if min(self.num_near, self.num_far, self.num_model) < 0:

@@ -195,6 +195,13 @@ class _StageRun:
 
         low = scene.xyz.min(axis=0) - self.config.negatives.far_margin_m
         high = scene.xyz.max(axis=0) + self.config.negatives.far_margin_m
+        pool = None
+        if self.config.negatives.model_aligned_starts:
+            with torch.no_grad():
+                pool = self.model.start_pool(
+                    frozen_scene, frozen_grasp, sampler.init_candidates, generator
+                )
+        place = self.model.config.mode == "place"
         result = sample_poses(
             energy,
             sampler,
@@ -202,6 +209,10 @@ class _StageRun:
             tuple(high),
             generator,
             anchor_points=frozen_scene.points_m,
+            start_pool=pool,
+            anchor_body_points=(
+                frozen_grasp.query_points_m if place and sampler.anchor_query_points else None
+            ),
         )
         return result.chain_poses.detach()
 

@@ -30,8 +30,12 @@ def small_pick_model() -> EDFModel:
         torch.set_default_dtype(previous)
 
 
-@pytest.mark.parametrize("init_candidates", [0, 200], ids=["uniform-start", "anchored-start"])
-def test_sampled_poses_move_with_the_scene(init_candidates):
+@pytest.mark.parametrize(
+    "init_candidates, pooled",
+    [(0, False), (200, False), (200, True)],
+    ids=["uniform-start", "anchored-start", "aligned-pool-and-body-anchors"],
+)
+def test_sampled_poses_move_with_the_scene(init_candidates, pooled):
     model = small_pick_model()
     generator = torch.Generator().manual_seed(0)
     scene = torch.rand(300, 3, generator=generator, dtype=F64) * torch.tensor(
@@ -57,8 +61,21 @@ def test_sampled_poses_move_with_the_scene(init_candidates):
             return model.energy(poses, encoded, grasp)
 
         generator = torch.Generator().manual_seed(7)
+        extra = {}
+        if pooled:  # as inference and training negatives start: aligned poses too, and
+            # anchored starts that put a body-frame point (not the origin) on the scene
+            with torch.no_grad():
+                extra["start_pool"] = model.start_pool(encoded, grasp, 100, generator)
+            extra["anchor_body_points"] = torch.tensor([[0.0, 0.01, -0.05]], dtype=F64)
         return sample_poses(
-            energy, config, *box, generator, init_frame=frame, dtype=F64, anchor_points=points
+            energy,
+            config,
+            *box,
+            generator,
+            init_frame=frame,
+            dtype=F64,
+            anchor_points=points,
+            **extra,
         )
 
     reference = run(scene, None)

@@ -222,3 +222,30 @@ def test_anchored_start_puts_chains_at_low_energy_points(generator):
     assert anchored.chain_energies.median() < 0.5 * uniform.chain_energies.median()
     near = (anchored.chain_poses[:, :3, 3] - target).norm(dim=-1) < 0.05
     assert near.float().mean() > 0.5
+
+
+def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
+    """With body points (place: the held object's query points), each anchored start puts
+    one of them, not the pose's origin, on an observed point; the origin is elsewhere."""
+    body = torch.tensor([[0.0, 0.0, -0.1], [0.05, 0.0, -0.12]], dtype=torch.float64)
+    anchors = random_transform(50, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
+    config = SamplerConfig(
+        num_chains=64, init_candidates=64, init_offset_std_m=1e-9, mh_steps=0,
+        langevin_steps=0, refine_steps=0, resample=False,
+    )  # fmt: skip
+    result = sample_poses(
+        lambda poses: torch.zeros(len(poses), dtype=poses.dtype),
+        config,
+        (-1.0,) * 3,
+        (1.0,) * 3,
+        torch.Generator().manual_seed(2),
+        dtype=torch.float64,
+        anchor_points=anchors,
+        anchor_body_points=body,
+    )
+    rotation, translation = transform_to_rt(result.chain_poses)
+    posed = translation[:, None] + (rotation[:, None] @ body[None, :, :, None])[..., 0]  # (C,2,3)
+    to_anchor = (posed[:, :, None] - anchors[None, None]).norm(dim=-1).amin(dim=(1, 2))
+    assert (to_anchor < 1e-6).all()
+    origin_to_anchor = (translation[:, None] - anchors[None]).norm(dim=-1).amin(dim=1)
+    assert (origin_to_anchor > 1e-3).float().mean() > 0.9

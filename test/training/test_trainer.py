@@ -139,3 +139,32 @@ def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path)
     assert first[0.3]["loss"] == pytest.approx(expected, rel=1e-5)
     with pytest.raises(ValueError, match="demo_energy_weight"):
         TrainConfig(demo_energy_weight=-1.0)
+
+
+def test_model_negatives_can_start_from_the_aligned_pool(examples, tmp_path, monkeypatch):
+    """``model_aligned_starts``: the model-sample chains get the model's descriptor-aligned
+    poses as candidate starts, as inference does; without it they get none."""
+    from edf_ros.training import trainer
+
+    pools = []
+    original = trainer.sample_poses
+
+    def recording(*args, **kwargs):
+        pools.append(kwargs.get("start_pool"))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "sample_poses", recording)
+    for aligned in (False, True):
+        torch.manual_seed(0)
+        negatives = NegativeConfig(
+            num_near=8, num_far=8, num_model=8, model_aligned_starts=aligned
+        )
+        config = TrainConfig(iterations=1, demos_per_iteration=1, negatives=negatives)
+        log = train_stage(
+            EDFModel(small_model_config()), examples, config, tmp_path / str(aligned), "pick",
+            progress=False,
+        )  # fmt: skip
+        assert np.isfinite(log[0]["loss"])
+    without, with_pool = pools
+    assert without is None
+    assert with_pool is not None and with_pool.shape[1:] == (4, 4) and len(with_pool) > 0
