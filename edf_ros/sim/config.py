@@ -38,8 +38,11 @@ class CameraRig:
     scene_yaws_deg: tuple[float, ...] = (0.0, 120.0, 240.0)
     grasp_width: int = 240
     grasp_height: int = 180
-    grasp_distance_m: float = 0.3
-    grasp_crop_m: float = 0.15
+    # A bottle held by its neck hangs 20 cm below the gripper origin: a 0.15 m crop cut
+    # off its bottom 4 cm, and at 0.3 m a 60 deg view reaches only 17 cm from the centre,
+    # so the place model never saw where the bottle stands.
+    grasp_distance_m: float = 0.4
+    grasp_crop_m: float = 0.25
     voxel_size_m: float = 0.004
 
     def __post_init__(self) -> None:
@@ -150,8 +153,11 @@ class SimConfig:
             raise ValueError(
                 f"workspace box is empty: {self.workspace_min} .. {self.workspace_max}"
             )
-        if self.workspace_max[2] >= self.execution.observe_height_m - 0.15:
-            raise ValueError("workspace_max z must stay 0.15 m below execution.observe_height_m")
+        # the grasp cloud's crop cube, around the parked gripper, must not reach the scene
+        if self.workspace_max[2] >= self.execution.observe_height_m - self.cameras.grasp_crop_m:
+            raise ValueError(
+                "workspace_max z must stay cameras.grasp_crop_m below execution.observe_height_m"
+            )
         if not 0 <= self.n_distractors <= 8:
             raise ValueError(f"n_distractors must be in [0, 8], got {self.n_distractors}")
         if self.fixture_position_jitter_m < 0 or not 0 <= self.fixture_yaw_jitter_deg <= 180:

@@ -55,6 +55,20 @@ def test_grasp_cloud_is_in_the_gripper_frame(ci_config):
     assert (cloud.xyz[:, 2] > 0.05).sum() > 50
 
 
+@pytest.mark.parametrize("task", ["bottle", "mug", "bowl"])
+def test_grasp_cloud_shows_the_whole_held_object(ci_config, task):
+    """Down to the base the object stands on: the place model needs to see it (a 0.15 m
+    crop once cut off the bottom 4 cm of the unseen slim bottles held by the neck)."""
+    with Episode(task, "instance", 100000, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("rim"))
+        cloud = episode.observe_grasp()
+        T_object_gripper = np.linalg.inv(episode.world.object_pose("target")) @ (
+            episode.gripper.pose()
+        )
+    in_object = cloud.transformed(T_object_gripper).xyz
+    assert in_object[:, 2].min() < 0.01, "the base of the held object is missing"
+
+
 def _pose(xyz, R=None):
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0]) if R is None else R
