@@ -21,7 +21,7 @@ from edf_ros.config import load_config
 from edf_ros.geometry import PointCloud
 from edf_ros.model import CheckpointError, EDFModel, load_checkpoint
 from edf_ros.paths import config_path
-from edf_ros.sampling import SamplerConfig, sample_poses
+from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 
 __all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError"]
 
@@ -63,7 +63,8 @@ class EDFPolicy:
     Args:
         models: ``{"pick": EDFModel, "place": EDFModel}`` (either may be absent).
         sampler: the sampling schedule.
-        init_margin_m: chains start uniformly in the scene's bounding box grown by this.
+        init_margin_m: poses are sampled in the scene's bounding box grown by this (and, for
+            place, by the grasp cloud's reach from the gripper origin: see ``pose_box``).
         reach_box: optional (low, high) corners of the box the robot can reach with the
             gripper origin (planning frame, metres): poses are only sampled inside it
             (intersected with the scene's grown box). The energy of a flat surface cannot
@@ -159,8 +160,9 @@ class EDFPolicy:
         def energy(poses: torch.Tensor) -> torch.Tensor:
             return model.energy(poses, scene_encoding, grasp_encoding)
 
-        low = scene.xyz.min(axis=0) - self.init_margin_m
-        high = scene.xyz.max(axis=0) + self.init_margin_m
+        low, high = pose_box(
+            scene.xyz, self.init_margin_m, grasp.xyz if stage == "place" else None
+        )
         reach = reach_box if reach_box is not None else self.reach_box
         if reach is not None:
             low = np.maximum(low, np.asarray(reach[0], dtype=float))

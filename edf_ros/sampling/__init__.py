@@ -5,6 +5,7 @@ from edf_ros.sampling.sampler import (
     EnergyFn,
     SampleResult,
     merge_poses,
+    pose_box,
     quaternion_rate_matrix,
     sample_poses,
 )
@@ -14,6 +15,7 @@ __all__ = [
     "SampleResult",
     "SamplerConfig",
     "merge_poses",
+    "pose_box",
     "quaternion_rate_matrix",
     "sample_poses",
 ]

@@ -31,6 +31,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -46,7 +47,14 @@ from edf_ros.geometry import (
 )
 from edf_ros.sampling.config import SamplerConfig
 
-__all__ = ["EnergyFn", "SampleResult", "merge_poses", "quaternion_rate_matrix", "sample_poses"]
+__all__ = [
+    "EnergyFn",
+    "SampleResult",
+    "merge_poses",
+    "pose_box",
+    "quaternion_rate_matrix",
+    "sample_poses",
+]
 
 EnergyFn = Callable[[Tensor], Tensor]
 """Maps poses ``(B, 4, 4)`` to energies ``(B,)``; differentiable in the poses."""
@@ -102,6 +110,21 @@ class _Box:
         if self.frame is None:
             return local
         return local @ self.frame[:3, :3].T + self.frame[:3, 3]
+
+
+def pose_box(scene_xyz, margin_m: float, grasp_xyz=None) -> tuple:
+    """Corners ``(low, high)`` of the box of gripper origins worth sampling.
+
+    The scene's bounding box grown by ``margin_m`` and, for place, by the grasp cloud's
+    reach (its farthest point from the gripper origin): a bottle held by the neck touches
+    the plate 20 cm below the gripper, outside the scene's box grown by a few cm.
+    """
+    scene_xyz = np.asarray(scene_xyz, dtype=float)
+    reach = 0.0
+    if grasp_xyz is not None and len(grasp_xyz):
+        reach = float(np.linalg.norm(np.asarray(grasp_xyz, dtype=float), axis=1).max())
+    grow = margin_m + reach
+    return scene_xyz.min(axis=0) - grow, scene_xyz.max(axis=0) + grow
 
 
 def quaternion_rate_matrix(q: Tensor) -> Tensor:

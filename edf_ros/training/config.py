@@ -17,13 +17,15 @@ class NegativeConfig:
     num_near: int = 192
     """Negatives near the demonstrated pose (multi-scale Gaussian perturbations)."""
     num_far: int = 64
-    """Negatives uniform over the scene's bounding box and SO(3)."""
+    """Negatives uniform over the sampling box (see ``far_margin_m``) and SO(3)."""
     near_rotation_std_rad: tuple[float, ...] = (0.05, 0.2, 0.6, 1.5)
     """Rotation noise scales; each near negative takes one at random."""
     near_translation_std_m: tuple[float, ...] = (0.004, 0.012, 0.03, 0.08)
     """Translation noise scales, paired with the rotation scales above."""
     far_margin_m: float = 0.05
-    """Margin added around the scene's bounding box for far negatives."""
+    """Margin added around the scene's bounding box (for place, plus the grasp cloud's
+    reach, as at inference: :func:`edf_ros.sampling.pose_box`) for far and model
+    negatives."""
     num_model: int = 32
     """Negatives sampled from the current model (short-run chains of ``model_sampler``):
     they find the spurious low-energy poses that fixed proposals never visit."""

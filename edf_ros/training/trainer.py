@@ -34,7 +34,7 @@ from tqdm import tqdm
 from edf_ros.config import config_to_dict, save_config
 from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
 from edf_ros.model import EDFModel, GraspEncoding, SceneEncoding, save_checkpoint
-from edf_ros.sampling import SamplerConfig, sample_poses
+from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 from edf_ros.training.config import NegativeConfig, TrainConfig
 from edf_ros.training.data import StageExample, augment_cloud
 
@@ -54,10 +54,10 @@ def near_negatives(pose: torch.Tensor, config: NegativeConfig, generator: torch.
     return transform_from_rt(pose[:3, :3] @ so3_exp(omega), pose[:3, 3] + offset)
 
 
-def far_negatives(xyz: np.ndarray, config: NegativeConfig, generator: torch.Generator, dtype):
-    """``(num_far, 4, 4)`` poses, Haar rotation, translation uniform over the cloud's box."""
-    low = torch.as_tensor(xyz.min(axis=0) - config.far_margin_m, dtype=dtype)
-    high = torch.as_tensor(xyz.max(axis=0) + config.far_margin_m, dtype=dtype)
+def far_negatives(box, config: NegativeConfig, generator: torch.Generator, dtype):
+    """``(num_far, 4, 4)`` poses, Haar rotation, translation uniform over ``box`` (low, high):
+    the box inference samples in (:func:`edf_ros.sampling.pose_box`)."""
+    low, high = (torch.as_tensor(corner, dtype=dtype) for corner in box)
     return random_transform(config.num_far, low, high, generator, dtype)
 
 
@@ -154,21 +154,23 @@ class _StageRun:
         cfg, model = self.config, self.model
         scene, scene_encoding, grasp_encoding = self._encode(example, rng)
         demo = torch.as_tensor(example.pose, dtype=model.dtype)
+        grasp_xyz = example.grasp.xyz if model.config.mode == "place" else None
+        box = pose_box(scene.xyz, cfg.negatives.far_margin_m, grasp_xyz)
         if cfg.estimator == "contrastive":
             parts = [
                 near_negatives(demo, cfg.negatives, generator),
-                far_negatives(scene.xyz, cfg.negatives, generator, model.dtype),
+                far_negatives(box, cfg.negatives, generator, model.dtype),
             ]
             if cfg.negatives.num_model:
                 parts.append(
                     self._model_negatives(
-                        scene, scene_encoding, grasp_encoding, generator, self.negative_sampler
+                        box, scene_encoding, grasp_encoding, generator, self.negative_sampler
                     )
                 )
             negatives = torch.cat(parts)
         else:
             negatives = self._model_negatives(
-                scene, scene_encoding, grasp_encoding, generator, self.mcmc_sampler
+                box, scene_encoding, grasp_encoding, generator, self.mcmc_sampler
             )
         energies = model.energy(torch.cat((demo[None], negatives)), scene_encoding, grasp_encoding)
         if cfg.estimator == "contrastive":
@@ -179,7 +181,7 @@ class _StageRun:
         rank = (energies[1:] < energies[0]).double().mean().item()
         return loss, energies[0].item(), energies[1:].mean().item(), rank
 
-    def _model_negatives(self, scene, scene_encoding, grasp_encoding, generator, sampler):
+    def _model_negatives(self, box, scene_encoding, grasp_encoding, generator, sampler):
         """Final states of short-run chains on the current model (no gradient to it)."""
         frozen_scene = SceneEncoding(
             key=dataclasses.replace(scene_encoding.key, table=scene_encoding.key.table.detach())
@@ -193,8 +195,7 @@ class _StageRun:
         def energy(poses):
             return self.model.energy(poses, frozen_scene, frozen_grasp)
 
-        low = scene.xyz.min(axis=0) - self.config.negatives.far_margin_m
-        high = scene.xyz.max(axis=0) + self.config.negatives.far_margin_m
+        low, high = box
         pool = None
         if self.config.negatives.model_aligned_starts:
             with torch.no_grad():

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -13,7 +14,13 @@ from edf_ros.geometry import (
     so3_exp,
     transform_to_rt,
 )
-from edf_ros.sampling import SamplerConfig, merge_poses, quaternion_rate_matrix, sample_poses
+from edf_ros.sampling import (
+    SamplerConfig,
+    merge_poses,
+    pose_box,
+    quaternion_rate_matrix,
+    sample_poses,
+)
 
 
 def concentrated_energy(rotation0, translation0, kappa, sigma_m):
@@ -249,3 +256,15 @@ def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
     assert (to_anchor < 1e-6).all()
     origin_to_anchor = (translation[:, None] - anchors[None]).norm(dim=-1).amin(dim=1)
     assert (origin_to_anchor > 1e-3).float().mean() > 0.9
+
+
+def test_pose_box_grows_by_the_grasp_clouds_reach():
+    """Place: a held object 20 cm below the gripper touches the scene only with the gripper
+    origin 20 cm above it, so the box grows by the grasp cloud's farthest point."""
+    scene = np.array([[-0.2, -0.2, 0.0], [0.2, 0.2, 0.01]])
+    low, high = pose_box(scene, 0.05)
+    assert np.allclose(low, [-0.25, -0.25, -0.05]) and np.allclose(high, [0.25, 0.25, 0.06])
+    grasp = np.array([[0.0, 0.0, 0.2], [0.01, 0.0, 0.05]])
+    low, high = pose_box(scene, 0.05, grasp)
+    assert np.allclose(high, [0.45, 0.45, 0.26]) and np.allclose(low, [-0.45, -0.45, -0.25])
+    assert np.allclose(pose_box(scene, 0.05, np.zeros((0, 3)))[1], [0.25, 0.25, 0.06])
