@@ -3,6 +3,7 @@ demos_per_iteration: 1
 learning_rate: 0.01
 estimator: contrastive
 temperature: 1.0
+demo_energy_weight: 0.0
 negatives:
   num_near: 128
   num_far: 96
@@ -17,6 +18,7 @@ negatives:
   far_margin_m: 0.05
   num_model: 64
   model_sampler: train_negatives
+  model_aligned_starts: false
 mcmc_sampler: train_mcmc
 point_jitter_voxels: 0.1
 colour_jitter: 0.03

@@ -18,6 +18,7 @@ negatives:
   far_margin_m: 0.05
   num_model: 64
   model_sampler: train_negatives
+  model_aligned_starts: false
 mcmc_sampler: train_mcmc
 point_jitter_voxels: 0.1
 colour_jitter: 0.03
