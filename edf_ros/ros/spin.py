@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import faulthandler
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
@@ -12,6 +13,7 @@ from contextlib import contextmanager
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from edf_ros.config import ConfigError
 from edf_ros.policy import PolicyError
@@ -25,6 +27,9 @@ START_ERRORS = (ConfigError, PolicyError, ValueError, OSError)
 # waiting on a peer); past this the threads' stacks are dumped and the process exits.
 TEARDOWN_TIMEOUT_S = 8.0
 
+# The spin loop looks at the stop flag this often (a running callback delays it more).
+STOP_POLL_S = 0.2
+
 
 def run_node(
     make_node: Callable[[], Node],
@@ -32,8 +37,19 @@ def run_node(
     make_executor: Callable[[Node], Executor] | None = None,
     args: list[str] | None = None,
 ) -> int:
-    """Build the node, spin it until SIGINT/SIGTERM, and shut down; the process's exit code."""
-    rclpy.init(args=args)
+    """Build the node, spin it until SIGINT/SIGTERM, and shut down; the process's exit code.
+
+    The signals are this loop's own, not rclpy's: with rclpy's handlers a fresh-clone CI
+    run saw a node ignore SIGTERM for 15 s, idle, without its spin ever returning (so the
+    teardown watchdog was never armed). Here a signal only sets a flag, and the loop
+    spins in short slices and stops when it sees it.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {
+        number: signal.signal(number, lambda *_: stop.set())
+        for number in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         node = make_node()
     except START_ERRORS as error:
@@ -43,10 +59,13 @@ def run_node(
     executor = make_executor(node) if make_executor else SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
         with bounded_teardown(name):
             executor.shutdown(timeout_sec=5.0)  # do not wait forever on a running inference
             node.destroy_node()
