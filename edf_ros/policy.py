@@ -182,11 +182,7 @@ class EDFPolicy:
             generator,
             anchor_points=scene_encoding.points_m,
             start_pool=pool,
-            anchor_body_points=(
-                grasp_encoding.query_points_m
-                if stage == "place" and self.sampler.anchor_query_points
-                else None
-            ),
+            anchor_body_points=grasp_encoding.query_points_m if stage == "place" else None,
         )
         timings.update(result.timings)
         timings["total"] = time.perf_counter() - start

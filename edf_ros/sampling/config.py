@@ -24,9 +24,9 @@ class SamplerConfig:
     init_offset_std_m: float = 0.02
     """Std of the Gaussian offset of a candidate's origin from its anchor point, metres."""
     anchor_query_points: bool = False
-    """Place only: each anchored candidate puts one of the grasp's query points (drawn at
-    random), not the gripper origin, at its anchor, since the held object is what touches
-    the scene. Pick always anchors the origin (its query points sit around it)."""
+    """Each anchored candidate puts one of the caller's body points (drawn at random), not
+    the pose's origin, at its anchor. Place passes the grasp's query points, since the held
+    object is what touches the scene; pick passes none, so it always anchors the origin."""
     temperature: float = 1.0
     """Target density exp(-E / temperature)."""
     mh_steps: int = 100

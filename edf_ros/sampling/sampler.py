@@ -329,8 +329,9 @@ def sample_poses(
             poses, :meth:`edf_ros.model.EDFModel.aligned_poses`), resampled with the
             anchored ones when ``config.init_candidates > 0``.
         anchor_body_points: (M, 3) points in the pose's own frame (metres), one of which
-            each anchored start puts on its anchor (None: the origin). For place, the
-            query points: the held object, not the gripper, touches the scene.
+            each anchored start puts on its anchor when ``config.anchor_query_points``
+            (else, or if None, the origin). For place, the grasp's query points: the held
+            object, not the gripper, touches the scene.
     """
     timings = {}
     start = time.perf_counter()
@@ -346,7 +347,7 @@ def sample_poses(
             box,
             anchor_points,
             start_pool if has_pool else None,
-            anchor_body_points,
+            anchor_body_points if config.anchor_query_points else None,
         )
     else:
         poses = random_transform(

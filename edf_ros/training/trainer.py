@@ -211,9 +211,7 @@ class _StageRun:
             generator,
             anchor_points=frozen_scene.points_m,
             start_pool=pool,
-            anchor_body_points=(
-                frozen_grasp.query_points_m if place and sampler.anchor_query_points else None
-            ),
+            anchor_body_points=frozen_grasp.query_points_m if place else None,
         )
         return result.chain_poses.detach()
 

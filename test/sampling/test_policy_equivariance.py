@@ -46,6 +46,7 @@ def test_sampled_poses_move_with_the_scene(init_candidates, pooled):
     config = SamplerConfig(
         num_chains=16,
         init_candidates=init_candidates,
+        anchor_query_points=pooled,
         mh_steps=15,
         langevin_steps=5,
         refine_steps=5,

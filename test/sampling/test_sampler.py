@@ -237,8 +237,8 @@ def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
     body = torch.tensor([[0.0, 0.0, -0.1], [0.05, 0.0, -0.12]], dtype=torch.float64)
     anchors = random_transform(50, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
     config = SamplerConfig(
-        num_chains=64, init_candidates=64, init_offset_std_m=1e-9, mh_steps=0,
-        langevin_steps=0, refine_steps=0, resample=False,
+        num_chains=64, init_candidates=64, init_offset_std_m=1e-9, anchor_query_points=True,
+        mh_steps=0, langevin_steps=0, refine_steps=0, resample=False,
     )  # fmt: skip
     result = sample_poses(
         lambda poses: torch.zeros(len(poses), dtype=poses.dtype),
