@@ -76,6 +76,10 @@ class ExecutionConfig:
         observe_height_m: height the gripper parks at to observe the grasp and the scene.
         grasp_target_penetration_m: deepest the open gripper may sink into the target at
             the grasp pose and still pass the planner's check (finger pads may brush it).
+        place_object_penetration_m: deepest the held object may sink into the scene at
+            the place pose and still pass the planner's check. A planner checks the
+            attached object as well as the arm (MoveIt's attached collision objects); the
+            object is being put down, so it may touch and sink a little.
     """
 
     pregrasp_offset_m: float = 0.08
@@ -91,6 +95,7 @@ class ExecutionConfig:
     reach_max: tuple[float, float, float] = (0.5, 0.5, 0.9)
     observe_height_m: float = 0.75
     grasp_target_penetration_m: float = 0.005
+    place_object_penetration_m: float = 0.005
 
     def __post_init__(self) -> None:
         positive = (
@@ -104,6 +109,7 @@ class ExecutionConfig:
             "upright_tolerance_deg",
             "collision_force_n",
             "grasp_target_penetration_m",
+            "place_object_penetration_m",
         )
         for name in positive:
             if not getattr(self, name) > 0:

@@ -242,6 +242,28 @@ class Episode:
         finally:
             self.gripper.teleport(saved)
 
+    def _held_object_penetrations(self, T: np.ndarray) -> dict[str, float]:
+        """Bodies the held object, carried to ``T`` in its grasp, sinks into deeper than
+        the allowed depth (name: depth, metres); empty when nothing is held."""
+        if not self.holding:
+            return {}
+        client, body = self.world.client, self.world.bodies[TARGET]
+        saved, velocity = self.world.object_pose(TARGET), client.getBaseVelocity(body)
+        T_gripper_object = np.linalg.inv(self.gripper.pose()) @ saved
+        allowed = self.config.execution.place_object_penetration_m
+        try:
+            self.world.set_object_pose(TARGET, np.asarray(T, dtype=np.float64) @ T_gripper_object)
+            client.performCollisionDetection()
+            distances = self.world.penetrations(body, margin_m=0.0)
+            # the fingers hold it (the gripper itself is checked by _place_collisions)
+            return {
+                n: -d for n, d in distances.items() if -d > allowed and n != self.gripper.NAME
+            }
+        finally:
+            self.world.set_object_pose(TARGET, saved)
+            client.resetBaseVelocity(body, *velocity)
+            client.performCollisionDetection()
+
     def _retreat_pose(self, T: np.ndarray) -> np.ndarray:
         retreat = T.copy()
         retreat[:3, 3] -= self.config.execution.retreat_m * T[:3, 2]
@@ -270,8 +292,10 @@ class Episode:
         """Why a place would be refused before any motion, or ''.
 
         The planner's checks: a valid pose, inside the reach box (with its pre-place
-        pose), the gripper clear of the scene at the place pose and on its retreat
-        (the held object may touch: it is being put somewhere). Nothing moves.
+        pose), the gripper clear of the scene at the place pose and on its retreat,
+        and the held object, carried there in its current grasp, sunk no deeper than
+        ``place_object_penetration_m`` into any body (it may touch: it is being put
+        somewhere). Nothing moves.
         """
         why = _check_pose(T_world_gripper)
         if why:
@@ -285,6 +309,10 @@ class Episode:
         hits = self._place_collisions(T)
         if hits:
             return f"place pose: gripper collides with {', '.join(hits)}"
+        sunk = self._held_object_penetrations(T)
+        if sunk:
+            depths = ", ".join(f"{name} {depth:.3f} m" for name, depth in sorted(sunk.items()))
+            return f"place pose: held object sinks into {depths}"
         return ""
 
     def _pick_precheck(self, T) -> str:

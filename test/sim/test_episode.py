@@ -142,3 +142,21 @@ def test_place_pose_must_keep_the_gripper_clear_of_the_scene(ci_config):
         low[2, 3] = 0.005  # the gripper down at the table
         why = episode.place_precheck(low)
         assert why.startswith("place pose: gripper collides with") and "table" in why
+
+
+@pytest.mark.parametrize(("task", "drop_m"), [("bottle", 0.06), ("mug", 0.15)])
+def test_place_pose_must_not_sink_the_held_object_into_the_scene(ci_config, task, drop_m):
+    with Episode(task, "upright", 0, ci_config) as episode:
+        assert episode.execute_pick(episode.expert_pick_pose("rim"))
+        T = episode.expert_place_pose()
+        before = episode.world.object_pose("target")
+        assert episode.place_precheck(T) == ""
+        # further down, the object (not the gripper) goes into the plate, hanger or table
+        sunk = T.copy()
+        sunk[2, 3] -= drop_m
+        assert episode._place_collisions(sunk) == []
+        why = episode.place_precheck(sunk)
+        assert why.startswith("place pose: held object sinks into"), why
+        # the check moved nothing: the object is still held where it was
+        np.testing.assert_allclose(episode.world.object_pose("target"), before, atol=1e-9)
+        assert episode.execute_place(T)
