@@ -142,19 +142,28 @@ class DescriptorField(nn.Module):
         """
         query_idx, point_idx = encoded.grid.pairs(positions_cm)
         offset = (positions_cm[query_idx] - encoded.points_cm[point_idx]) / self.radius_cm
-        rows = encoded.table[point_idx]  # (P, 1 + D + C)
+        num_pos, dim = positions_cm.shape[0], self.irreps_out.dim
+        table = encoded.table
+        # per pair, gather only the scalars (weight, directional channels); the descriptor
+        # sum is an embedding bag (pairs come sorted by position), which never
+        # materialises a (pairs x descriptor) product: the largest cost of an energy call
+        scalars = torch.cat((table[:, :1], table[:, 1 + dim :]), 1)[point_idx]  # (P, 1 + C)
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
-        weight = envelope * rows[:, 0]
-        num_pos, dim = positions_cm.shape[0], self.irreps_out.dim
+        weight = envelope * scalars[:, 0]
         kappa = torch.exp(self.log_kappa).to(positions_cm.dtype)
         total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + kappa
-        numerator = positions_cm.new_zeros(num_pos, dim).index_add_(
-            0, query_idx, weight[:, None] * rows[:, 1 : 1 + dim]
+        counts = torch.bincount(query_idx, minlength=num_pos)
+        numerator = torch.nn.functional.embedding_bag(
+            point_idx,
+            table[:, 1 : 1 + dim].contiguous(),
+            torch.cumsum(counts, 0) - counts,
+            mode="sum",
+            per_sample_weights=weight,
         )
         numerator = numerator + kappa * self.vacuum_vector(positions_cm.dtype)
         if self.directional_channels:
-            pair_scalars = weight[:, None] * rows[:, 1 + dim :]
+            pair_scalars = weight[:, None] * scalars[:, 1:]
             numerator = numerator + self._directional(offset, pair_scalars, query_idx, num_pos)
         return numerator / total[:, None]
 
