@@ -160,6 +160,11 @@ class EDFPolicy:
         def energy(poses: torch.Tensor) -> torch.Tensor:
             return model.energy(poses, scene_encoding, grasp_encoding)
 
+        first_grid = grasp_encoding.first_grid()
+
+        def start_energy(poses: torch.Tensor) -> torch.Tensor:
+            return model.energy(poses, scene_encoding, first_grid)
+
         low, high = pose_box(
             scene.xyz, self.init_margin_m, grasp.xyz if stage == "place" else None
         )
@@ -183,6 +188,7 @@ class EDFPolicy:
             anchor_points=scene_encoding.points_m,
             start_pool=pool,
             anchor_body_points=grasp_encoding.query_points_m if stage == "place" else None,
+            start_energy_fn=start_energy,
         )
         timings.update(result.timings)
         timings["total"] = time.perf_counter() - start

@@ -92,6 +92,13 @@ class EDFConfig:
     """Voxel edge for downsampling the scene cloud in encode_scene, metres (0: none)."""
     grasp_voxel_size_m: float = 0.014
     """Voxel edge for downsampling the grasp cloud in encode_grasp, metres (0: none)."""
+    grasp_grids: int = 1
+    """Place: encode_grasp downsamples the grasp cloud on this many voxel grids, each
+    shifted by a fraction of a voxel, and pools the query points of all of them into one
+    query set (each grid's weights divided by the count). One grid's encoding depends on
+    where its voxel boundaries fall, and so do the energy's minima; the pooled energy
+    averages that out. Inference only (training draws one random grid per iteration);
+    costs this many grasp encodings and this many times the per-pose work."""
     scene_encoder: EncoderConfig = field(default_factory=EncoderConfig)
     """Encoder of the scene cloud (the key side)."""
     key_field: FieldConfig = field(default_factory=FieldConfig)
@@ -146,6 +153,8 @@ class EDFConfig:
             raise ValueError(
                 f"query_attention_scale must be > 0, got {self.query_attention_scale}"
             )
+        if self.grasp_grids < 1:
+            raise ValueError(f"grasp_grids must be >= 1, got {self.grasp_grids}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         if self.mode not in QUERY_MODES:

@@ -26,6 +26,18 @@ place configs use the other selection, ``farthest_points``: K grasp points
 spread by farthest-point sampling (distances only, so equivariant), weighted
 by a softmax of a learned per-point score.
 
+Grasp grids (``config.grasp_grids``, default 1). A grasp cloud voxelized on
+one grid encodes differently from the same cloud on a shifted grid (mug place:
+the energy of the demonstrated pose moves by a std of 20-26 between grids,
+against 2-3 for the scene), and the energy's minima move with it. encode_grasp
+can pool the query sets of several shifted grids, which averages the energy
+over grids. Measured: mug place after an expert pick, 7/24 held-out upright
+trials with one grid, 14-19/24 with four; but in the full pipeline (model
+picks, `full` scenario, 30 trials) mug 8/27 and bowl 18/30 places either way,
+at 2.5-4x the place time. So it stays an option, off in the shipped configs.
+The sampler ranks its thousands of candidate starts with the first grid's
+query set alone (:meth:`GraspEncoding.first_grid`).
+
 Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
 the pose that puts the heaviest query point on x and rotates its type-1
 descriptors onto the key field's at x (weighted Kabsch, closed form). These
@@ -64,7 +76,7 @@ import torch
 from e3nn import o3
 from torch import Tensor, nn
 
-from edf_ros.geometry import PointCloud
+from edf_ros.geometry import PointCloud, voxel_downsample
 from edf_ros.model._config import EDFConfig, EncoderConfig, FieldConfig
 from edf_ros.model._encoder import EquivariantEncoder
 from edf_ros.model._field import DescriptorField, PointFeatures
@@ -108,11 +120,34 @@ class GraspEncoding:
     query_points_cm: Tensor
     descriptors: Tensor
     weights: Tensor
+    first_grid_size: int | None = None
+    """Pooled over several grids (:meth:`pooled`): the first grid's query count."""
 
     @property
     def query_points_m(self) -> Tensor:
         """(K, 3) query points in metres."""
         return self.query_points_cm / CM_PER_M
+
+    @staticmethod
+    def pooled(encodings: list[GraspEncoding]) -> GraspEncoding:
+        """One query set made of several (each one's weights divided by their count)."""
+        if len(encodings) == 1:
+            return encodings[0]
+        return GraspEncoding(
+            torch.cat([e.query_points_cm for e in encodings]),
+            torch.cat([e.descriptors for e in encodings]),
+            torch.cat([e.weights for e in encodings]) / len(encodings),
+            first_grid_size=len(encodings[0].weights),
+        )
+
+    def first_grid(self) -> GraspEncoding:
+        """The query set of the first grid alone (itself if not pooled): a cheaper
+        approximation of the same energy, for ranking many candidate poses."""
+        if self.first_grid_size is None:
+            return self
+        n = self.first_grid_size
+        weights = self.weights[:n]
+        return GraspEncoding(self.query_points_cm[:n], self.descriptors[:n], weights / weights.sum())
 
 
 def _encoder(config: EncoderConfig, irreps_out: o3.Irreps) -> EquivariantEncoder:
@@ -133,6 +168,17 @@ def _field(config: FieldConfig, irreps: o3.Irreps) -> DescriptorField:
     return DescriptorField(
         irreps, config.radius_cm, config.directional_channels, config.cell_fraction
     )
+
+
+# Roberts' R3 low-discrepancy sequence (steps 1/g, 1/g^2, 1/g^3 with g^4 = g + 1): any
+# prefix of the grid offsets spreads evenly over the voxel cube.
+_R3_STEP = np.array([0.8191725134, 0.6710436067, 0.5497004779])
+
+
+def grid_offsets(count: int) -> np.ndarray:
+    """(count, 3) voxel-grid shifts in voxel units: the unshifted grid first (so one grid
+    is plain downsampling), then low-discrepancy fractions of a voxel."""
+    return (np.arange(count)[:, None] * _R3_STEP) % 1.0
 
 
 def farthest_point_indices(points: Tensor, count: int) -> Tensor:
@@ -283,12 +329,18 @@ class EDFModel(nn.Module):
         return GraspEncoding(query_points, descriptors, weights)
 
     def encode_grasp(self, cloud: PointCloud | None = None) -> GraspEncoding:
-        """Voxel-downsample (``config.grasp_voxel_size_m``) and encode a grasp cloud."""
+        """Voxel-downsample (``config.grasp_voxel_size_m``) and encode a grasp cloud, on
+        ``config.grasp_grids`` shifted grids pooled into one query set."""
         if cloud is None or self.config.mode == "pick":
             return self.encode_grasp_points(None)
-        if self.config.grasp_voxel_size_m > 0:
-            cloud = cloud.voxel_downsampled(self.config.grasp_voxel_size_m)
-        return self.encode_grasp_points(cloud.xyz, cloud.rgb)
+        voxel = self.config.grasp_voxel_size_m
+        if voxel <= 0:
+            return self.encode_grasp_points(cloud.xyz, cloud.rgb)
+        encodings = []
+        for offset in grid_offsets(self.config.grasp_grids) * voxel:
+            xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, voxel)
+            encodings.append(self.encode_grasp_points(xyz - offset, rgb))
+        return GraspEncoding.pooled(encodings)
 
     # ------------------------------------------------------------------ fields and energy
 

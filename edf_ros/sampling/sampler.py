@@ -312,6 +312,7 @@ def sample_poses(
     anchor_points: Tensor | None = None,
     start_pool: Tensor | None = None,
     anchor_body_points: Tensor | None = None,
+    start_energy_fn: EnergyFn | None = None,
 ) -> SampleResult:
     """Sample poses from exp(-E / T) and return distinct modes, best first.
 
@@ -332,6 +333,9 @@ def sample_poses(
             each anchored start puts on its anchor when ``config.anchor_query_points``
             (else, or if None, the origin). For place, the grasp's query points: the held
             object, not the gripper, touches the scene.
+        start_energy_fn: the energy that ranks the candidate starts (default
+            ``energy_fn``): ranking thousands of candidates is the sampler's largest cost,
+            and a cheaper approximation of the same energy picks starts about as well.
     """
     timings = {}
     start = time.perf_counter()
@@ -340,7 +344,7 @@ def sample_poses(
     has_pool = start_pool is not None and len(start_pool) > 0
     if config.init_candidates and (has_anchors or has_pool):
         poses = _importance_start(
-            energy_fn,
+            start_energy_fn or energy_fn,
             config,
             generator,
             init_frame,

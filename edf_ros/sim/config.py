@@ -79,7 +79,8 @@ class ExecutionConfig:
         place_object_penetration_m: deepest the held object may sink into the scene at
             the place pose and still pass the planner's check. A planner checks the
             attached object as well as the arm (MoveIt's attached collision objects); the
-            object is being put down, so it may touch and sink a little.
+            object is being put down, so it may touch and sink as deep as a place motion
+            may stop short of its goal and still count as arrived (1 cm).
     """
 
     pregrasp_offset_m: float = 0.08
@@ -95,7 +96,7 @@ class ExecutionConfig:
     reach_max: tuple[float, float, float] = (0.5, 0.5, 0.9)
     observe_height_m: float = 0.75
     grasp_target_penetration_m: float = 0.005
-    place_object_penetration_m: float = 0.005
+    place_object_penetration_m: float = 0.01
 
     def __post_init__(self) -> None:
         positive = (

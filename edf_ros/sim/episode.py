@@ -31,6 +31,11 @@ from edf_ros.sim.tasks.base import DEMO_MODES, FIXTURE, TARGET, GraspCandidate, 
 
 __all__ = ["Episode"]
 
+GOAL_TOLERANCE_M = 0.01
+"""A motion that stops this close to its goal has arrived (an object pressed onto its
+support stops the gripper a little short); ExecutionConfig.place_object_penetration_m
+lets the planner accept place poses that sink the object as deep."""
+
 
 def _translate(T: np.ndarray, offset_world: np.ndarray) -> np.ndarray:
     out = T.copy()
@@ -433,6 +438,6 @@ class Episode:
                         return StageResult(False, f"gripper collided with {name}")
         self.world.step(self.world.steps_for(0.1))
         error = np.linalg.norm(g.pose()[:3, 3] - goal[:3, 3])
-        if error > 0.01:
+        if error > GOAL_TOLERANCE_M:
             return StageResult(False, f"motion blocked {error:.3f} m short of its goal")
         return None

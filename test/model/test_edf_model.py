@@ -6,8 +6,10 @@ on both sides of the symmetry); e3nn's ``assert_equivariant`` covers the
 encoder, where only rotations (and parity) act.
 """
 
+import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from e3nn import o3
@@ -15,12 +17,14 @@ from e3nn.util.test import assert_equivariant
 
 from edf_ros.config import config_from_dict, config_to_dict
 from edf_ros.geometry import (
+    PointCloud,
     random_rotation,
     random_transform,
     se3_exp,
     so3_exp,
     transform_inverse,
     transform_points,
+    voxel_downsample,
 )
 from edf_ros.model import (
     CheckpointError,
@@ -32,6 +36,7 @@ from edf_ros.model import (
     rotate_irreps,
     save_checkpoint,
 )
+from edf_ros.model._edf import grid_offsets
 from edf_ros.model._harmonics import PolynomialHarmonics
 from edf_ros.model._neighbors import CellGrid
 
@@ -327,7 +332,9 @@ def test_pose_gradient_matches_finite_differences(name, request):
     scene, grasp, poses, _ = clouds(seed=6)
     scene_enc = model.encode_scene_points(*scene)
     grasp_enc = model.encode_grasp_points(*grasp)
-    grasp_enc = type(grasp_enc)(*(t.detach() for t in vars(grasp_enc).values()))
+    grasp_enc = type(grasp_enc)(
+        grasp_enc.query_points_cm.detach(), grasp_enc.descriptors.detach(), grasp_enc.weights.detach()
+    )
     twist = torch.zeros(len(poses), 6, dtype=F64, requires_grad=True)
     e = model.energy(se3_exp(twist) @ poses, scene_enc, grasp_enc)
     (grad,) = torch.autograd.grad(e.sum(), twist)
@@ -428,3 +435,43 @@ def test_checkpoint_refuses_corrupt_files(tmp_path, pick_model):
     torch.save(payload, tmp_path / "future.pt")
     with pytest.raises(CheckpointError, match="format version 99"):
         load_checkpoint(tmp_path / "future.pt")
+
+
+# ---------------------------------------------------------------- grasp grids
+
+
+def test_grid_offsets_are_distinct_fractions_of_a_voxel_the_first_zero():
+    offsets = grid_offsets(8)
+    assert offsets.shape == (8, 3)
+    assert np.all(offsets[0] == 0) and np.all(offsets[1:] > 0) and np.all(offsets < 1)
+    assert len(np.unique(offsets.round(6), axis=0)) == 8
+    np.testing.assert_array_equal(grid_offsets(3), offsets[:3])  # a prefix: stable
+
+
+def test_pooled_grids_energy_is_the_mean_of_the_grids_energies():
+    config = small_config(
+        "place", query_selection="farthest_points", num_query_points=4, grasp_voxel_size_m=0.006
+    )
+    pooled_model = make_model(dataclasses.replace(config, grasp_grids=3))
+    scene, grasp, poses, _ = clouds(seed=5)
+    cloud = PointCloud(grasp[0].numpy(), grasp[1].numpy())
+    scene_encoding = pooled_model.encode_scene_points(*scene)
+    pooled = pooled_model.encode_grasp(cloud)
+    assert len(pooled.weights) == 12 and pooled.first_grid_size == 4
+    assert torch.isclose(pooled.weights.sum(), torch.tensor(1.0, dtype=F64))
+    per_grid = []
+    for offset in grid_offsets(3) * 0.006:
+        xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, 0.006)
+        one = pooled_model.encode_grasp_points(xyz - offset, rgb)
+        per_grid.append(pooled_model.energy(poses, scene_encoding, one))
+    expected = torch.stack(per_grid).mean(0)
+    assert_rel_close(pooled_model.energy(poses, scene_encoding, pooled), expected, 1e-10)
+    first = pooled_model.energy(poses, scene_encoding, pooled.first_grid())
+    assert_rel_close(first, per_grid[0], 1e-10)
+    # the grids differ, so pooling is not a no-op
+    assert (per_grid[0] - per_grid[1]).abs().max() > 1e-6
+
+
+def test_config_rejects_zero_grasp_grids():
+    with pytest.raises(ValueError, match="grasp_grids"):
+        EDFConfig(mode="place", grasp_grids=0)
