@@ -7,6 +7,7 @@ default:
   num_chains: 50
   init_candidates: 1000        # chains start importance-resampled from candidates at points
   init_offset_std_m: 0.02
+  matched_starts: true         # the model's candidates: best descriptor matches (see SamplerConfig)
   temperature: 1.0
   mh_steps: 20
   mh_rotation_std_rad: 0.3     # 17 deg

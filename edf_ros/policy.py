@@ -177,7 +177,11 @@ class EDFPolicy:
         generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
         with torch.no_grad():
             pool = model.start_pool(
-                scene_encoding, grasp_encoding, self.sampler.init_candidates, generator
+                scene_encoding,
+                grasp_encoding,
+                self.sampler.init_candidates,
+                generator,
+                matched=self.sampler.matched_starts,
             )
         result = sample_poses(
             energy,

@@ -409,18 +409,55 @@ class EDFModel(nn.Module):
             (N, 4, 4) poses, or None if the descriptors have no type-1 part (the type-0
             ablation: no rotation can be read from them).
         """
-        blocks, start = [], 0
-        for mul, ir in self.irreps_descriptor:
-            if ir.l == 1:
-                blocks.append(slice(start, start + mul * 3))
-            start += mul * ir.dim
-        if not blocks:
+        if not self._type1_blocks():
             return None
         anchors_cm = torch.as_tensor(anchors_m, dtype=self.dtype) * CM_PER_M
         # anchor i is matched to the i-th (cyclically) of the heaviest query points
         heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
         k = heaviest[torch.arange(len(anchors_cm), device=anchors_cm.device) % len(heaviest)]
-        phi = self.key_field(scene.key, anchors_cm)
+        poses, _ = self._aligned(self.key_field(scene.key, anchors_cm), anchors_cm, grasp, k)
+        return poses
+
+    def matched_poses(self, scene: SceneEncoding, grasp: GraspEncoding, count: int) -> Tensor | None:
+        """The ``count`` best single-point matches among all (scene point, query point) pairs.
+
+        Every observed point is paired with each of the ``config.aligned_queries`` heaviest
+        query points and aligned as in :meth:`aligned_poses`; a pair is scored by how well
+        that one query point's type-0 and (rotated) type-1 descriptors then match the key
+        field there, and the best-scoring poses are returned. A narrow mode (a mug handle
+        on a peg: a few peg points times one or two handle query points among tens of
+        thousands of pairs) is then always proposed, where drawing anchors at random
+        proposes it about once in two calls. Deterministic and equivariant.
+
+        Returns:
+            (min(count, pairs), 4, 4) poses, best match first, or None (no type-1
+            descriptors, no scene points, or ``count`` <= 0).
+        """
+        if count <= 0 or scene.num_points == 0 or not self._type1_blocks():
+            return None
+        heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
+        points_cm = scene.key.points_cm
+        phi = self.key_field(scene.key, points_cm)  # the key field at every observed point
+        point_index = torch.arange(len(points_cm)).repeat_interleave(len(heaviest))
+        query_index = heaviest.repeat(len(points_cm))
+        poses, mismatch = self._aligned(
+            phi[point_index], points_cm[point_index], grasp, query_index
+        )
+        best = torch.topk(mismatch, min(count, len(mismatch)), largest=False).indices
+        return poses[best]
+
+    def _type1_blocks(self) -> list[slice]:
+        blocks, start = [], 0
+        for mul, ir in self.irreps_descriptor:
+            if ir.l == 1:
+                blocks.append(slice(start, start + mul * 3))
+            start += mul * ir.dim
+        return blocks
+
+    def _aligned(self, phi: Tensor, anchors_cm: Tensor, grasp: GraspEncoding, k: Tensor):
+        """Poses putting query point k[i] on anchor i, rotated so its type-1 descriptors best
+        match ``phi[i]`` (the key field there), and the remaining type-0 + type-1 mismatch."""
+        blocks = self._type1_blocks()
         lam = self.channel_weights()
         key = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1)  # (N, C, 3)
         query = torch.cat(
@@ -439,14 +476,34 @@ class EDFModel(nn.Module):
         poses[:, :3, :3] = rotation
         poses[:, :3, 3] = translation / CM_PER_M
         poses[:, 3, 3] = 1
-        return poses
+        rotated = query @ rotation.transpose(1, 2)  # (N, C, 3): R q_c
+        mismatch = ((key - rotated).square().sum(-1) * weight).sum(-1)
+        scalars = self._type0_columns()
+        if len(scalars):
+            difference = phi[:, scalars] - grasp.descriptors[k][:, scalars]
+            mismatch = mismatch + (difference.square() * lam[scalars]).sum(-1)
+        return poses, mismatch
+
+    def _type0_columns(self) -> Tensor:
+        columns, start = [], 0
+        for mul, ir in self.irreps_descriptor:
+            if ir.l == 0:
+                columns.extend(range(start, start + mul))
+            start += mul * ir.dim
+        return torch.tensor(columns, dtype=torch.long)
 
     def start_pool(
-        self, scene: SceneEncoding, grasp: GraspEncoding, count: int, generator: torch.Generator
+        self,
+        scene: SceneEncoding,
+        grasp: GraspEncoding,
+        count: int,
+        generator: torch.Generator,
+        matched: bool = False,
     ) -> Tensor | None:
-        """``count`` descriptor-aligned poses (:meth:`aligned_poses`) at scene points drawn
-        at random: the sampler's candidate starts, at inference and for training negatives
-        alike (so training meets the spurious minima inference will start from).
+        """``count`` descriptor-aligned poses: the sampler's candidate starts, at inference and
+        for training negatives alike (so training meets the spurious minima inference will
+        start from). ``matched``: the best single-point matches (:meth:`matched_poses`),
+        else poses aligned at scene points drawn at random (:meth:`aligned_poses`).
 
         Returns:
             (count, 4, 4) poses, or None (no type-1 descriptors, or no scene points).
@@ -454,6 +511,8 @@ class EDFModel(nn.Module):
         anchors = scene.points_m
         if count <= 0 or len(anchors) == 0:
             return None
+        if matched:
+            return self.matched_poses(scene, grasp, count)
         index = torch.randint(len(anchors), (count,), generator=generator)
         return self.aligned_poses(scene, grasp, anchors[index])
 

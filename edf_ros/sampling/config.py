@@ -23,6 +23,13 @@ class SamplerConfig:
     cloud's points (``anchor_points``), else it falls back to uniform in the box."""
     init_offset_std_m: float = 0.02
     """Std of the Gaussian offset of a candidate's origin from its anchor point, metres."""
+    matched_starts: bool = False
+    """With ``init_candidates``: the model's descriptor-aligned candidates are its best
+    single-point matches over every (observed point, heavy query point) pair
+    (EDFModel.matched_poses), not alignments at observed points drawn at random. Place
+    after an expert pick, held-out trials: the expert's pose scored below the sampler's
+    best in 5 of 10 mug trials with random alignments, 1 of 39 with matched ones (bowl:
+    7 of 12 against 3 of 12), so the sampler, not the model, lost those."""
     anchor_query_points: bool = False
     """Each anchored candidate puts one of the caller's body points (drawn at random), not
     the pose's origin, at its anchor. Place passes the grasp's query points, since the held

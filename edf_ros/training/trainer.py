@@ -200,7 +200,11 @@ class _StageRun:
         if self.config.negatives.model_aligned_starts:
             with torch.no_grad():
                 pool = self.model.start_pool(
-                    frozen_scene, frozen_grasp, sampler.init_candidates, generator
+                    frozen_scene,
+                    frozen_grasp,
+                    sampler.init_candidates,
+                    generator,
+                    matched=sampler.matched_starts,
                 )
         place = self.model.config.mode == "place"
         result = sample_poses(

@@ -227,6 +227,46 @@ def test_aligned_poses_move_with_the_scene(name, request):
     assert_rel_close(reference[:, :3, :3].det(), torch.ones(12, dtype=F64), 1e-9)
 
 
+@pytest.mark.parametrize("name", ["pick_multi_model", "place_fps_model"])
+def test_matched_poses_move_with_the_scene(name, request):
+    model = request.getfixturevalue(name)
+    scene, grasp, _, delta = clouds(seed=4)
+    grasp_encoding = model.encode_grasp_points(*grasp)
+
+    def matched(scene_cloud):
+        return model.matched_poses(model.encode_scene_points(*scene_cloud), grasp_encoding, 10)
+
+    reference = matched(scene)
+    assert reference.shape == (10, 4, 4)
+    assert_rel_close(matched(moved(scene, delta)), delta @ reference, 1e-6)
+
+
+def test_matched_poses_are_the_best_matching_pairs(pick_multi_model):
+    """The returned poses are the best-scoring of all (point, query) alignments: the best
+    one matches its query point's descriptors at its anchor better than the alignment at
+    any other observed point."""
+    model = pick_multi_model
+    scene, _, _, _ = clouds(seed=3)
+    encoded, grasp = model.encode_scene_points(*scene), model.encode_grasp_points(None)
+    k = int(grasp.weights.argmax())
+    best = model.matched_poses(encoded, grasp, 1)[0]
+    everywhere = model.aligned_poses(encoded, grasp, encoded.points_m)  # query k at each point
+    lam = model.channel_weights()
+
+    def mismatch(pose):
+        anchor = transform_points(pose, grasp.query_points_m[k : k + 1])
+        key = model.key_descriptors(encoded, anchor)[0]
+        wigner = model.wigner(pose[None, :3, :3])
+        query = rotate_irreps(model.irreps_descriptor, wigner, grasp.descriptors[k : k + 1])
+        query = query.reshape(-1)
+        low = slice(0, model.irreps_descriptor[:2].dim)  # the 0e and 1o blocks
+        return ((key[low] - query[low]).square() * lam[low]).sum()
+
+    scores = torch.stack([mismatch(pose) for pose in everywhere])
+    assert mismatch(best) <= scores.min() + 1e-9
+    assert scores.max() > scores.min() + 1e-6  # not trivially flat
+
+
 def test_aligned_rotation_is_the_best_type1_fit(pick_multi_model):
     """The Kabsch rotation: no nearby rotation maps the query's type-1 descriptors closer
     to the key field's at the anchor (weighted by the channel weights)."""
