@@ -39,9 +39,14 @@ The sampler ranks its thousands of candidate starts with the first grid's
 query set alone (:meth:`GraspEncoding.first_grid`).
 
 Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
-the pose that puts the heaviest query point on x and rotates its type-1
+the pose that puts a heavy query point on x and rotates its type-1
 descriptors onto the key field's at x (weighted Kabsch, closed form). These
 candidates land on the narrow grasp modes that random starts almost never hit.
+:meth:`EDFModel.matched_poses` aligns every observed point with every heavy
+query point (tens of thousands of 3x3 SVDs, a few tens of ms) and keeps the
+best single-point matches, so a narrow place mode (a few peg points against
+one handle query point) is always among the candidates instead of being
+drawn about half the time.
 
 Energy: E(T) = (1 / tau) sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
 c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
@@ -438,8 +443,25 @@ class EDFModel(nn.Module):
         heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
         points_cm = scene.key.points_cm
         phi = self.key_field(scene.key, points_cm)  # the key field at every observed point
-        point_index = torch.arange(len(points_cm)).repeat_interleave(len(heaviest))
-        query_index = heaviest.repeat(len(points_cm))
+        # a rotation-invariant lower bound of every pair's mismatch (type 0, and
+        # |k - R q| >= | |k| - |q| | per type-1 channel) picks the pairs worth an SVD
+        lam, scalars = self.channel_weights(), self._type0_columns()
+        blocks = self._type1_blocks()
+        weight = torch.cat([lam[b].reshape(-1, 3)[:, 0] for b in blocks])
+        key_norms = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1).norm(dim=-1)
+        query = grasp.descriptors[heaviest]
+        query_norms = torch.cat([query[:, b].reshape(len(query), -1, 3) for b in blocks], 1)
+        bound = (
+            (key_norms[:, None] - query_norms.norm(dim=-1)[None]).square() * weight
+        ).sum(-1)  # (N, Q)
+        if len(scalars):
+            difference = phi[:, None, scalars] - query[None][..., scalars]
+            bound = bound + (difference.square() * lam[scalars]).sum(-1)
+        shortlist = torch.topk(
+            bound.reshape(-1), min(max(4 * count, 256), bound.numel()), largest=False
+        ).indices
+        point_index = shortlist // len(heaviest)
+        query_index = heaviest[shortlist % len(heaviest)]
         poses, mismatch = self._aligned(
             phi[point_index], points_cm[point_index], grasp, query_index
         )
