@@ -42,11 +42,12 @@ Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
 the pose that puts a heavy query point on x and rotates its type-1
 descriptors onto the key field's at x (weighted Kabsch, closed form). These
 candidates land on the narrow grasp modes that random starts almost never hit.
-:meth:`EDFModel.matched_poses` aligns every observed point with every heavy
-query point (tens of thousands of 3x3 SVDs, a few tens of ms) and keeps the
-best single-point matches, so a narrow place mode (a few peg points against
-one handle query point) is always among the candidates instead of being
-drawn about half the time.
+:meth:`EDFModel.matched_poses` scores every (observed point, heavy query
+point) pair, aligns the few thousand that a rotation-invariant bound
+shortlists (3x3 SVDs; 47 ms for 72,000 pairs) and keeps the best single-point
+matches, so a narrow place mode (a few peg points against one handle query
+point) is always among the candidates instead of being drawn about half the
+time.
 
 Energy: E(T) = (1 / tau) sum_k w_k sum_c lambda_c || phi(T q_k) - D(R) psi_k ||_c^2,
 c over descriptor channels (one irrep copy each), lambda_c > 0 learned with
@@ -152,7 +153,9 @@ class GraspEncoding:
             return self
         n = self.first_grid_size
         weights = self.weights[:n]
-        return GraspEncoding(self.query_points_cm[:n], self.descriptors[:n], weights / weights.sum())
+        return GraspEncoding(
+            self.query_points_cm[:n], self.descriptors[:n], weights / weights.sum()
+        )
 
 
 def _encoder(config: EncoderConfig, irreps_out: o3.Irreps) -> EquivariantEncoder:
@@ -423,7 +426,9 @@ class EDFModel(nn.Module):
         poses, _ = self._aligned(self.key_field(scene.key, anchors_cm), anchors_cm, grasp, k)
         return poses
 
-    def matched_poses(self, scene: SceneEncoding, grasp: GraspEncoding, count: int) -> Tensor | None:
+    def matched_poses(
+        self, scene: SceneEncoding, grasp: GraspEncoding, count: int
+    ) -> Tensor | None:
         """The ``count`` best single-point matches among all (scene point, query point) pairs.
 
         Every observed point is paired with each of the ``config.aligned_queries`` heaviest
@@ -451,9 +456,9 @@ class EDFModel(nn.Module):
         key_norms = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1).norm(dim=-1)
         query = grasp.descriptors[heaviest]
         query_norms = torch.cat([query[:, b].reshape(len(query), -1, 3) for b in blocks], 1)
-        bound = (
-            (key_norms[:, None] - query_norms.norm(dim=-1)[None]).square() * weight
-        ).sum(-1)  # (N, Q)
+        bound = ((key_norms[:, None] - query_norms.norm(dim=-1)[None]).square() * weight).sum(
+            -1
+        )  # (N, Q)
         if len(scalars):
             difference = phi[:, None, scalars] - query[None][..., scalars]
             bound = bound + (difference.square() * lam[scalars]).sum(-1)

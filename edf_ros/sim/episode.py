@@ -261,9 +261,7 @@ class Episode:
             client.performCollisionDetection()
             distances = self.world.penetrations(body, margin_m=0.0)
             # the fingers hold it (the gripper itself is checked by _place_collisions)
-            return {
-                n: -d for n, d in distances.items() if -d > allowed and n != self.gripper.NAME
-            }
+            return {n: -d for n, d in distances.items() if -d > allowed and n != self.gripper.NAME}
         finally:
             self.world.set_object_pose(TARGET, saved)
             client.resetBaseVelocity(body, *velocity)

@@ -373,7 +373,9 @@ def test_pose_gradient_matches_finite_differences(name, request):
     scene_enc = model.encode_scene_points(*scene)
     grasp_enc = model.encode_grasp_points(*grasp)
     grasp_enc = type(grasp_enc)(
-        grasp_enc.query_points_cm.detach(), grasp_enc.descriptors.detach(), grasp_enc.weights.detach()
+        grasp_enc.query_points_cm.detach(),
+        grasp_enc.descriptors.detach(),
+        grasp_enc.weights.detach(),
     )
     twist = torch.zeros(len(poses), 6, dtype=F64, requires_grad=True)
     e = model.energy(se3_exp(twist) @ poses, scene_enc, grasp_enc)
