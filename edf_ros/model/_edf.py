@@ -219,6 +219,15 @@ class EDFModel(nn.Module):
         super().__init__()
         self.config = config
         self.irreps_descriptor = config.irreps_descriptor
+        # descriptor columns of the type-0 scalars and of the type-1 vectors (x, y, z
+        # consecutive), for the single-point alignments of the sampling starts
+        parts = list(zip(self.irreps_descriptor, self.irreps_descriptor.slices(), strict=True))
+        self._scalar_columns = [
+            c for (_, ir), s in parts if ir.l == 0 for c in range(s.start, s.stop)
+        ]
+        self._vector_columns = [
+            c for (_, ir), s in parts if ir.l == 1 for c in range(s.start, s.stop)
+        ]
         self.key_field = _field(config.key_field, self.irreps_descriptor)
         self.scene_encoder = _encoder(config.scene_encoder, self.key_field.irreps_in)
         self.wigner = WignerD(self.irreps_descriptor.lmax)
@@ -417,7 +426,7 @@ class EDFModel(nn.Module):
             (N, 4, 4) poses, or None if the descriptors have no type-1 part (the type-0
             ablation: no rotation can be read from them).
         """
-        if not self._type1_blocks():
+        if not self._vector_columns:
             return None
         anchors_cm = torch.as_tensor(anchors_m, dtype=self.dtype) * CM_PER_M
         # anchor i is matched to the i-th (cyclically) of the heaviest query points
@@ -443,25 +452,12 @@ class EDFModel(nn.Module):
             (min(count, pairs), 4, 4) poses, best match first, or None (no type-1
             descriptors, no scene points, or ``count`` <= 0).
         """
-        if count <= 0 or scene.num_points == 0 or not self._type1_blocks():
+        if count <= 0 or scene.num_points == 0 or not self._vector_columns:
             return None
         heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
         points_cm = scene.key.points_cm
         phi = self.key_field(scene.key, points_cm)  # the key field at every observed point
-        # a rotation-invariant lower bound of every pair's mismatch (type 0, and
-        # |k - R q| >= | |k| - |q| | per type-1 channel) picks the pairs worth an SVD
-        lam, scalars = self.channel_weights(), self._type0_columns()
-        blocks = self._type1_blocks()
-        weight = torch.cat([lam[b].reshape(-1, 3)[:, 0] for b in blocks])
-        key_norms = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1).norm(dim=-1)
-        query = grasp.descriptors[heaviest]
-        query_norms = torch.cat([query[:, b].reshape(len(query), -1, 3) for b in blocks], 1)
-        bound = ((key_norms[:, None] - query_norms.norm(dim=-1)[None]).square() * weight).sum(
-            -1
-        )  # (N, Q)
-        if len(scalars):
-            difference = phi[:, None, scalars] - query[None][..., scalars]
-            bound = bound + (difference.square() * lam[scalars]).sum(-1)
+        bound = self.alignment_mismatch_bound(phi, grasp.descriptors[heaviest])  # (N, Q)
         shortlist = torch.topk(
             bound.reshape(-1), min(max(4 * count, 256), bound.numel()), largest=False
         ).indices
@@ -473,24 +469,34 @@ class EDFModel(nn.Module):
         best = torch.topk(mismatch, min(count, len(mismatch)), largest=False).indices
         return poses[best]
 
-    def _type1_blocks(self) -> list[slice]:
-        blocks, start = [], 0
-        for mul, ir in self.irreps_descriptor:
-            if ir.l == 1:
-                blocks.append(slice(start, start + mul * 3))
-            start += mul * ir.dim
-        return blocks
+    def alignment_mismatch_bound(self, key: Tensor, query: Tensor) -> Tensor:
+        """(N, Q) rotation-invariant lower bound of every (key row, query row) pair's
+        mismatch after the best alignment (:meth:`_aligned`): the type-0 mismatch plus, per
+        type-1 channel, w (|k| - |q|)^2 <= min_R w |k - R q|^2. It picks the pairs worth an
+        SVD."""
+        scalar_weight, vector_weight = self._mismatch_weights()
+        gap = self._vectors(key).norm(dim=-1)[:, None] - self._vectors(query).norm(dim=-1)[None]
+        scalars = self._scalar_columns
+        difference = key[:, None, scalars] - query[None, :, scalars]
+        return (gap.square() * vector_weight).sum(-1) + (difference.square() * scalar_weight).sum(
+            -1
+        )
+
+    def _vectors(self, descriptors: Tensor) -> Tensor:
+        """(N, D) descriptors -> (N, C, 3) their type-1 vectors."""
+        return descriptors[:, self._vector_columns].reshape(len(descriptors), -1, 3)
+
+    def _mismatch_weights(self) -> tuple[Tensor, Tensor]:
+        """The channel weights lambda of the type-0 columns and of the type-1 channels."""
+        lam = self.channel_weights()
+        return lam[self._scalar_columns], lam[self._vector_columns][::3]
 
     def _aligned(self, phi: Tensor, anchors_cm: Tensor, grasp: GraspEncoding, k: Tensor):
         """Poses putting query point k[i] on anchor i, rotated so its type-1 descriptors best
         match ``phi[i]`` (the key field there), and the remaining type-0 + type-1 mismatch."""
-        blocks = self._type1_blocks()
-        lam = self.channel_weights()
-        key = torch.cat([phi[:, b].reshape(len(phi), -1, 3) for b in blocks], 1)  # (N, C, 3)
-        query = torch.cat(
-            [grasp.descriptors[:, b].reshape(len(grasp.weights), -1, 3) for b in blocks], 1
-        )[k]  # (N, C, 3)
-        weight = torch.cat([lam[b].reshape(-1, 3)[:, 0] for b in blocks])  # (C,)
+        scalar_weight, weight = self._mismatch_weights()
+        key = self._vectors(phi)  # (N, C, 3)
+        query = self._vectors(grasp.descriptors)[k]  # (N, C, 3)
         # min_R sum_c w_c |key_c - R query_c|^2: R = V diag(1, 1, det) U^T, H = U S V^T
         h = torch.einsum("c,nci,ncj->nij", weight, query, key)
         u, _, vt = torch.linalg.svd(h)
@@ -504,20 +510,9 @@ class EDFModel(nn.Module):
         poses[:, :3, 3] = translation / CM_PER_M
         poses[:, 3, 3] = 1
         rotated = query @ rotation.transpose(1, 2)  # (N, C, 3): R q_c
+        difference = phi[:, self._scalar_columns] - grasp.descriptors[k][:, self._scalar_columns]
         mismatch = ((key - rotated).square().sum(-1) * weight).sum(-1)
-        scalars = self._type0_columns()
-        if len(scalars):
-            difference = phi[:, scalars] - grasp.descriptors[k][:, scalars]
-            mismatch = mismatch + (difference.square() * lam[scalars]).sum(-1)
-        return poses, mismatch
-
-    def _type0_columns(self) -> Tensor:
-        columns, start = [], 0
-        for mul, ir in self.irreps_descriptor:
-            if ir.l == 0:
-                columns.extend(range(start, start + mul))
-            start += mul * ir.dim
-        return torch.tensor(columns, dtype=torch.long)
+        return poses, mismatch + (difference.square() * scalar_weight).sum(-1)
 
     def start_pool(
         self,

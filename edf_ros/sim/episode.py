@@ -265,6 +265,7 @@ class Episode:
         finally:
             self.world.set_object_pose(TARGET, saved)
             client.resetBaseVelocity(body, *velocity)
+            # contact queries (fingers_touch) must not see the trial pose's contacts
             client.performCollisionDetection()
 
     def _retreat_pose(self, T: np.ndarray) -> np.ndarray:

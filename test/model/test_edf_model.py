@@ -241,6 +241,27 @@ def test_matched_poses_move_with_the_scene(name, request):
     assert_rel_close(matched(moved(scene, delta)), delta @ reference, 1e-6)
 
 
+def test_matched_shortlist_bound_never_exceeds_a_pairs_aligned_mismatch(place_fps_model):
+    """The invariant bound that shortlists pairs for the SVD is a lower bound of every
+    pair's mismatch after alignment, so it never ranks a pair out for looking worse than
+    its alignment can make it."""
+    model = place_fps_model
+    scene, grasp, _, _ = clouds(seed=8)
+    encoded, grasp_encoding = model.encode_scene_points(*scene), model.encode_grasp_points(*grasp)
+    points = encoded.key.points_cm
+    phi = model.key_field(encoded.key, points)
+    bound = model.alignment_mismatch_bound(phi, grasp_encoding.descriptors)  # (N, Q)
+    num_points, num_queries = bound.shape
+    point_index = torch.arange(num_points).repeat_interleave(num_queries)
+    query_index = torch.arange(num_queries).repeat(num_points)
+    _, mismatch = model._aligned(
+        phi[point_index], points[point_index], grasp_encoding, query_index
+    )
+    exact = mismatch.reshape(num_points, num_queries)
+    assert torch.all(bound <= exact + 1e-9)
+    assert (exact - bound).max() > 1e-6  # the bound is not the mismatch itself
+
+
 def test_matched_poses_are_the_best_matching_pairs(pick_multi_model):
     """The returned poses are the best-scoring of all (point, query) alignments: the best
     one matches its query point's descriptors at its anchor better than the alignment at
