@@ -1,7 +1,7 @@
 # Training (edf_ros.training.TrainConfig; every field is documented there), per stage.
 # `edf train` reads the section named after the stage.
 
-pick:
+pick: &pick
   iterations: 150
   demos_per_iteration: 1
   learning_rate: 0.005
@@ -23,6 +23,20 @@ pick:
   voxel_resampling: true
   checkpoint_every: 25
   seed: 0
+
+# Pick with the demonstration's neighbourhood re-observed from random cameras half the
+# time (TrainConfig.views): demonstrations show upright objects seen from above and all
+# round, a test object lying on its side is seen from one side.
+# `edf train --train-section pick=pick_views`.
+pick_views:
+  <<: *pick
+  views:
+    probability: 0.7
+    cameras: [1, 2]
+    radius_m: 0.15
+    distance_m: 0.6
+    min_elevation_deg: -30.0
+    hpr_exponent: 2.5
 
 place: &place
   iterations: 150

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["NegativeConfig", "TrainConfig"]
+__all__ = ["NegativeConfig", "TrainConfig", "ViewAugmentation"]
 
 ESTIMATORS = ("contrastive", "mcmc")
 
@@ -51,6 +51,34 @@ class NegativeConfig:
 
 
 @dataclass(frozen=True)
+class ViewAugmentation:
+    """Re-observe the demonstration's neighbourhood from random cameras
+    (:func:`edf_ros.training.data.occlude_from_random_views`)."""
+
+    probability: float = 0.0
+    """Chance, per example and iteration, of the re-observation (0: off)."""
+    cameras: tuple[int, int] = (1, 3)
+    """Fewest and most random viewpoints; a point stays if any of them sees it."""
+    radius_m: float = 0.15
+    """Neighbourhood of the demonstrated gripper position that is re-observed."""
+    distance_m: float = 0.6
+    """Camera distance from the demonstrated gripper position."""
+    min_elevation_deg: float = 0.0
+    """Lowest camera elevation above the horizon (0: level; the scene's base hides what
+    lies below it anyway)."""
+    hpr_exponent: float = 2.5
+    """Hidden point removal's flipping radius, 10**exponent times the farthest distance."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.probability <= 1:
+            raise ValueError(f"views.probability must be in [0, 1], got {self.probability}")
+        if len(self.cameras) != 2 or not 1 <= self.cameras[0] <= self.cameras[1]:
+            raise ValueError(f"views.cameras must be [min, max], 1 <= min <= max: {self.cameras}")
+        if min(self.radius_m, self.distance_m) <= 0 or not -90 <= self.min_elevation_deg < 90:
+            raise ValueError("views: radius_m, distance_m > 0 and min_elevation_deg in [-90, 90)")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """How one stage model (pick or place) is trained from demonstrations."""
 
@@ -80,6 +108,8 @@ class TrainConfig:
     """Gaussian jitter of colours, clipped to [0, 1] (paper: 0.03)."""
     voxel_resampling: bool = True
     """Shift the voxel grid by a random offset before downsampling, per iteration."""
+    views: ViewAugmentation = field(default_factory=ViewAugmentation)
+    """Re-observation of the demonstration's neighbourhood from random cameras."""
     checkpoint_every: int = 50
     """Save the weights and the resumable training state every this many iterations."""
     seed: int = 0

@@ -36,7 +36,7 @@ from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
 from edf_ros.model import EDFModel, GraspEncoding, SceneEncoding, save_checkpoint
 from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 from edf_ros.training.config import NegativeConfig, TrainConfig
-from edf_ros.training.data import StageExample, augment_cloud
+from edf_ros.training.data import StageExample, augment_cloud, occlude_from_random_views
 
 __all__ = ["far_negatives", "near_negatives", "train_stage"]
 
@@ -129,8 +129,11 @@ class _StageRun:
 
     def _encode(self, example: StageExample, rng: np.random.Generator):
         cfg, model = self.config, self.model
+        scene = example.scene
+        if cfg.views.probability and rng.random() < cfg.views.probability:
+            scene = occlude_from_random_views(scene, example.pose[:3, 3], cfg.views, rng)
         scene = augment_cloud(
-            example.scene,
+            scene,
             model.config.scene_voxel_size_m,
             rng,
             cfg.point_jitter_voxels,
