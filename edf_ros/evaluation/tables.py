@@ -38,8 +38,11 @@ def _summary(reports: Path, name: str) -> dict | None:
 def _ours(summary: dict | None) -> str:
     if summary is None:
         return "not run"
-    total = summary["total"]
-    return f"{total['rate']:.2f} [{total['ci95'][0]:.2f}, {total['ci95'][1]:.2f}]"
+    total = summary["total"]  # the trial count too: cells may differ in it
+    return (
+        f"{total['rate']:.2f} [{total['ci95'][0]:.2f}, {total['ci95'][1]:.2f}], "
+        f"n = {total['trials']}"
+    )
 
 
 def _paper(variant: str, scenario: str, task: str) -> str:
@@ -52,8 +55,9 @@ def write_tables(reports: Path) -> str:
     lines = [
         "# EDF results: this project vs the paper",
         "",
-        "Ours: total success (pick then place), 95% Wilson interval. Paper: Ryu et al. 2023, "
-        "GPU; '—' where the published value is not in our notes.",
+        "Ours: total success (pick then place), 95% Wilson interval, number of trials. "
+        "Paper: Ryu et al. 2023, GPU, 100 trials; '—' where the published value is not in "
+        "our notes.",
         "",
         "## Table II: scenarios x tasks (EDF, rim demonstrations)",
         "",

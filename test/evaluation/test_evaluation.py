@@ -116,6 +116,6 @@ def test_tables_print_ours_beside_the_papers_and_say_what_was_not_run(tmp_path):
     write_report(tmp_path / report_name("mug", "full"), header, [trial(0, True), trial(1, False)])
     text = write_tables(tmp_path)
     full_row = next(line for line in text.splitlines() if line.startswith("| full |"))
-    assert "0.50 [" in full_row and "0.95" in full_row  # ours, then the paper's
+    assert "0.50 [" in full_row and "n = 2" in full_row and "0.95" in full_row  # ours, paper
     assert "not run" in full_row  # bowl and bottle were not evaluated
     assert "0.40 s / 0.60 s" in text and (tmp_path / "tables.md").exists()

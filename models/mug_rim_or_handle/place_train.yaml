@@ -1,0 +1,36 @@
+iterations: 150
+demos_per_iteration: 1
+learning_rate: 0.01
+estimator: contrastive
+temperature: 1.0
+demo_energy_weight: 0.0
+negatives:
+  num_near: 128
+  num_far: 96
+  near_rotation_std_rad:
+  - 0.3
+  - 0.8
+  - 2.0
+  near_translation_std_m:
+  - 0.015
+  - 0.04
+  - 0.1
+  far_margin_m: 0.05
+  num_model: 64
+  model_sampler: train_negatives
+  model_aligned_starts: false
+mcmc_sampler: train_mcmc
+point_jitter_voxels: 0.1
+colour_jitter: 0.03
+voxel_resampling: true
+views:
+  probability: 0.0
+  cameras:
+  - 1
+  - 3
+  radius_m: 0.15
+  distance_m: 0.6
+  min_elevation_deg: 0.0
+  hpr_exponent: 2.5
+checkpoint_every: 25
+seed: 0
