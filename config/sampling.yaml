@@ -1,7 +1,7 @@
 # SE(3) sampling schedules (edf_ros.sampling.SamplerConfig; every field is documented there).
-# Select one by section name: `default` (fast, used by the nodes and `edf infer`) or `paper`.
+# Select one by section name: `default` (used by the nodes and `edf infer`), `fast` or `paper`.
 
-default:
+default: &default
   # Starts on descriptor-aligned and surface-anchored candidates land on the modes, so
   # the chains only explore locally: short MH with small proposals, short Langevin.
   num_chains: 50
@@ -23,6 +23,14 @@ default:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262       # 15 deg
+
+# `default`, with the candidate starts ranked on the 8 heaviest query points (place; the
+# chains then run on all 24). Mug scene, place median 1.25 -> 1.11 s (ranking 0.32 ->
+# 0.09 s); full scenario, 100 trials, same seeds: mug 0.54 against 0.59, bowl 0.79
+# against 0.78, so not the default. `edf eval --sampler fast`, infer_node's `sampler`.
+fast:
+  <<: *default
+  start_query_points: 8
 
 # The published EDF schedule (Ryu et al. 2023, appendix; ../shared/FACTS.md):
 # 100 chains, 1,000 MH steps, 300 Langevin steps, 100 refinement steps.

@@ -160,7 +160,7 @@ class EDFPolicy:
         def energy(poses: torch.Tensor) -> torch.Tensor:
             return model.energy(poses, scene_encoding, grasp_encoding)
 
-        first_grid = grasp_encoding.first_grid()
+        first_grid = grasp_encoding.first_grid().heaviest(self.sampler.start_query_points)
 
         def start_energy(poses: torch.Tensor) -> torch.Tensor:
             return model.energy(poses, scene_encoding, first_grid)

@@ -157,6 +157,17 @@ class GraspEncoding:
             self.query_points_cm[:n], self.descriptors[:n], weights / weights.sum()
         )
 
+    def heaviest(self, count: int) -> GraspEncoding:
+        """The ``count`` heaviest query points, weights renormalised (itself if ``count`` is
+        0 or covers them all): a cheaper approximation of the same energy."""
+        if count <= 0 or count >= len(self.weights):
+            return self
+        keep = torch.topk(self.weights, count).indices
+        weights = self.weights[keep]
+        return GraspEncoding(
+            self.query_points_cm[keep], self.descriptors[keep], weights / weights.sum()
+        )
+
 
 def _encoder(config: EncoderConfig, irreps_out: o3.Irreps) -> EquivariantEncoder:
     return EquivariantEncoder(

@@ -30,6 +30,11 @@ class SamplerConfig:
     after an expert pick, held-out trials: the expert's pose scored below the sampler's
     best in 5 of 10 mug trials with random alignments, 1 of 39 with matched ones (bowl:
     7 of 12 against 3 of 12), so the sampler, not the model, lost those."""
+    start_query_points: int = 0
+    """With ``init_candidates``: rank the candidate starts with only this many of the
+    grasp's query points, the heaviest (weights renormalised; 0: all). Ranking thousands of
+    candidates at every query point is the place sampler's largest single cost, and the
+    chains then run on the full energy."""
     anchor_query_points: bool = False
     """Each anchored candidate puts one of the caller's body points (drawn at random), not
     the pose's origin, at its anchor. Place passes the grasp's query points, since the held
@@ -66,7 +71,14 @@ class SamplerConfig:
     """Rotation threshold for merging near-duplicate poses."""
 
     def __post_init__(self) -> None:
-        counts = ("num_chains", "init_candidates", "mh_steps", "langevin_steps", "refine_steps")
+        counts = (
+            "num_chains",
+            "init_candidates",
+            "start_query_points",
+            "mh_steps",
+            "langevin_steps",
+            "refine_steps",
+        )
         for name in counts:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 0:

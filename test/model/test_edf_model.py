@@ -538,3 +538,17 @@ def test_pooled_grids_energy_is_the_mean_of_the_grids_energies():
 def test_config_rejects_zero_grasp_grids():
     with pytest.raises(ValueError, match="grasp_grids"):
         EDFConfig(mode="place", grasp_grids=0)
+
+
+def test_heaviest_query_points_keep_the_largest_weights_renormalised():
+    from edf_ros.model import GraspEncoding
+
+    weights = torch.tensor([0.1, 0.4, 0.2, 0.3], dtype=F64)
+    encoding = GraspEncoding(
+        torch.arange(12, dtype=F64).reshape(4, 3), torch.eye(4, dtype=F64), weights
+    )
+    two = encoding.heaviest(2)
+    np.testing.assert_allclose(two.weights.numpy(), [0.4 / 0.7, 0.3 / 0.7])
+    np.testing.assert_array_equal(two.query_points_cm.numpy(), [[3, 4, 5], [9, 10, 11]])
+    np.testing.assert_array_equal(two.descriptors.numpy(), torch.eye(4)[[1, 3]].numpy())
+    assert encoding.heaviest(0) is encoding and encoding.heaviest(4) is encoding

@@ -1,5 +1,6 @@
 """The SE(3) sampler against energies with a known answer."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -189,6 +190,9 @@ def test_shipped_schedules_load():
         100,
     )
     assert default.mh_steps < paper.mh_steps
+    fast = load_config(SamplerConfig, path, "fast")  # the default with cheaper start ranking
+    assert fast.start_query_points == 8 and default.start_query_points == 0
+    assert dataclasses.replace(fast, start_query_points=0) == default
 
 
 def test_chains_never_leave_the_translation_box(generator):
