@@ -104,7 +104,7 @@ def occlude_from_random_views(
     demonstrations' cameras see an upright object from above and all round, a test
     object lying on its side is seen from one side, and a local descriptor that has
     only met the first view does not recognise the second (bottle caps: a lying cap's
-    energy was 17-21 against 13-15 upright, 14-16 with six low cameras).
+    energy was 16.8-21.2 against 13.1-15.4 upright, 13.6-17.0 with six low cameras).
 
     Args:
         config: a :class:`edf_ros.training.config.ViewAugmentation`.
