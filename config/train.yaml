@@ -24,9 +24,10 @@ pick: &pick
   checkpoint_every: 25
   seed: 0
 
-# Pick with the demonstration's neighbourhood re-observed from random cameras half the
-# time (TrainConfig.views): demonstrations show upright objects seen from above and all
-# round, a test object lying on its side is seen from one side.
+# Pick with the demonstration's neighbourhood re-observed from random cameras on 70% of
+# the examples (TrainConfig.views): demonstrations show upright objects seen from above
+# and all round, a test object lying on its side is seen from one side. Bottle `full`,
+# 100 trials: pick 62/100 against 60/100, so not used by the shipped models.
 # `edf train --train-section pick=pick_views`.
 pick_views:
   <<: *pick

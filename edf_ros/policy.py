@@ -160,10 +160,12 @@ class EDFPolicy:
         def energy(poses: torch.Tensor) -> torch.Tensor:
             return model.energy(poses, scene_encoding, grasp_encoding)
 
-        first_grid = grasp_encoding.first_grid().heaviest(self.sampler.start_query_points)
+        # the candidate starts are ranked on a cheaper query set: the first grid's, and of
+        # it only the heaviest start_query_points (0: all)
+        ranking_grasp = grasp_encoding.first_grid().heaviest(self.sampler.start_query_points)
 
         def start_energy(poses: torch.Tensor) -> torch.Tensor:
-            return model.energy(poses, scene_encoding, first_grid)
+            return model.energy(poses, scene_encoding, ranking_grasp)
 
         low, high = pose_box(
             scene.xyz, self.init_margin_m, grasp.xyz if stage == "place" else None

@@ -151,21 +151,23 @@ class GraspEncoding:
         approximation of the same energy, for ranking many candidate poses."""
         if self.first_grid_size is None:
             return self
-        n = self.first_grid_size
-        weights = self.weights[:n]
-        return GraspEncoding(
-            self.query_points_cm[:n], self.descriptors[:n], weights / weights.sum()
-        )
+        return self._subset(slice(0, self.first_grid_size))
+
+    def heaviest_indices(self, count: int) -> Tensor:
+        """Indices of the ``count`` heaviest query points, heaviest first."""
+        return torch.argsort(self.weights, descending=True)[:count]
 
     def heaviest(self, count: int) -> GraspEncoding:
         """The ``count`` heaviest query points, weights renormalised (itself if ``count`` is
         0 or covers them all): a cheaper approximation of the same energy."""
         if count <= 0 or count >= len(self.weights):
             return self
-        keep = torch.topk(self.weights, count).indices
-        weights = self.weights[keep]
+        return self._subset(self.heaviest_indices(count))
+
+    def _subset(self, index) -> GraspEncoding:
+        weights = self.weights[index]
         return GraspEncoding(
-            self.query_points_cm[keep], self.descriptors[keep], weights / weights.sum()
+            self.query_points_cm[index], self.descriptors[index], weights / weights.sum()
         )
 
 
@@ -441,7 +443,7 @@ class EDFModel(nn.Module):
             return None
         anchors_cm = torch.as_tensor(anchors_m, dtype=self.dtype) * CM_PER_M
         # anchor i is matched to the i-th (cyclically) of the heaviest query points
-        heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
+        heaviest = grasp.heaviest_indices(self.config.aligned_queries)
         k = heaviest[torch.arange(len(anchors_cm), device=anchors_cm.device) % len(heaviest)]
         poses, _ = self._aligned(self.key_field(scene.key, anchors_cm), anchors_cm, grasp, k)
         return poses
@@ -465,7 +467,7 @@ class EDFModel(nn.Module):
         """
         if count <= 0 or scene.num_points == 0 or not self._vector_columns:
             return None
-        heaviest = torch.argsort(grasp.weights, descending=True)[: self.config.aligned_queries]
+        heaviest = grasp.heaviest_indices(self.config.aligned_queries)
         points_cm = scene.key.points_cm
         phi = self.key_field(scene.key, points_cm)  # the key field at every observed point
         bound = self.alignment_mismatch_bound(phi, grasp.descriptors[heaviest])  # (N, Q)

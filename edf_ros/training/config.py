@@ -64,8 +64,9 @@ class ViewAugmentation:
     distance_m: float = 0.6
     """Camera distance from the demonstrated gripper position."""
     min_elevation_deg: float = 0.0
-    """Lowest camera elevation above the horizon (0: level; the scene's base hides what
-    lies below it anyway)."""
+    """Lowest camera elevation above the demonstration's horizon. Negative reaches below
+    it: the scene cameras, 60 deg above the table, sit between -30 and +30 deg of a lying
+    object's own horizon."""
     hpr_exponent: float = 2.5
     """Hidden point removal's flipping radius, 10**exponent times the farthest distance."""
 
