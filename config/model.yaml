@@ -66,6 +66,24 @@ place_colour: &place_colour
   <<: *place
   use_colour: true
 
+# Place on the hanger's peg (the mug): the key field read at 3 cm instead of 5. The peg
+# must thread the handle's hole, which leaves 3-9 mm round a 1 cm peg, and the shipped
+# r = 5 model set the hole 0.6-2.0 cm off the peg's axis in its failures (0.1-1.3 cm in
+# its successes); its energy was lower there than with the hole on the axis, so the
+# offset is the model's, not the sampler's. Mug `full`, 100 trials, models/mug's pick:
+# seeds 100000+ 0.72 against 0.59, fresh seeds 200000+ 0.66 against 0.58, place 0.95 s
+# against 1.29 s median (fewer neighbours per query point). Run to run the spread is
+# wide: place after the same picks, seeds 100000-100039, r = 5: 19-22/39 (three runs),
+# r = 3: 34/39 (the shipped seed 0), 21/39 (seed 1), 24/39 (300 iterations); r = 2.5:
+# 21/39, r = 2: 7/39 (a patchy field between 1.7 cm voxels).
+# `edf train --model-section place=place_peg`.
+place_peg: &place_peg
+  <<: *place
+  key_field:
+    radius_cm: 3.0
+    directional_channels: 2
+    cell_fraction: 0.5
+
 # The type-0-only ablation (the paper's NDF-like baseline, Table III): each section above
 # with 74 type-0 descriptor channels (the dimension of 10x0e+10x1o+4x2e+2x3o) and nothing
 # else changed, so differences come from the descriptor types alone (no type-1 part: no
@@ -81,4 +99,8 @@ place_type0:
 
 place_colour_type0:
   <<: *place_colour
+  descriptor_irreps: "74x0e"
+
+place_peg_type0:
+  <<: *place_peg
   descriptor_irreps: "74x0e"

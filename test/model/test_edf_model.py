@@ -441,11 +441,22 @@ def test_yaml_configs_load_and_build():
         ("model.yaml", "pick_type0"),
         ("model.yaml", "place_type0"),
         ("model.yaml", "place_colour_type0"),
+        ("model.yaml", "place_peg"),
+        ("model.yaml", "place_peg_type0"),
     ]:
         config = load_model_config(REPO / "config" / path, section)
         assert config.mode == section.split("_")[0]
     assert load_model_config(REPO / "config/model.yaml", "place_type0").irreps_descriptor.lmax == 0
     assert load_model_config(REPO / "config/model.yaml", "place_colour").use_colour
+    # the peg section differs from place only in its key field's radius; its ablation
+    # only in the descriptor types
+    place, peg, peg_type0 = (
+        load_model_config(REPO / "config/model.yaml", section)
+        for section in ("place", "place_peg", "place_peg_type0")
+    )
+    assert peg.key_field.radius_cm < place.key_field.radius_cm
+    assert dataclasses.replace(peg, key_field=place.key_field) == place
+    assert dataclasses.replace(peg_type0, descriptor_irreps=peg.descriptor_irreps) == peg
 
 
 def test_config_rejects_bad_values():
