@@ -2,6 +2,7 @@ mode: place
 descriptor_irreps: 74x0e
 scene_voxel_size_m: 0.017
 grasp_voxel_size_m: 0.014
+grasp_grids: 1
 scene_encoder:
   irreps_hidden: 10x0e+10x1o+5x2e+3x3o
   lmax: 3
@@ -11,7 +12,7 @@ scene_encoder:
   radial_hidden: 32
   num_neighbors: 15.0
 key_field:
-  radius_cm: 5.0
+  radius_cm: 3.0
   directional_channels: 2
   cell_fraction: 0.5
 grasp_encoder:

@@ -23,5 +23,14 @@ mcmc_sampler: train_mcmc
 point_jitter_voxels: 0.1
 colour_jitter: 0.03
 voxel_resampling: true
+views:
+  probability: 0.0
+  cameras:
+  - 1
+  - 3
+  radius_m: 0.15
+  distance_m: 0.6
+  min_elevation_deg: 0.0
+  hpr_exponent: 2.5
 checkpoint_every: 25
 seed: 0
