@@ -68,14 +68,15 @@ place_colour: &place_colour
 
 # Place on the hanger's peg (the mug): the key field read at 3 cm instead of 5. The peg
 # must thread the handle's hole, which leaves 3-9 mm round a 1 cm peg, and the shipped
-# r = 5 model set the hole 0.6-2.0 cm off the peg's axis in its failures (0.1-1.3 cm in
-# its successes); its energy was lower there than with the hole on the axis, so the
-# offset is the model's, not the sampler's. Mug `full`, 100 trials, models/mug's pick:
-# seeds 100000+ 0.72 against 0.59, fresh seeds 200000+ 0.66 against 0.58, place 0.95 s
-# against 1.29 s median (fewer neighbours per query point). Run to run the spread is
-# wide: place after the same picks, seeds 100000-100039, r = 5: 19-22/39 (three runs),
+# r = 5 model set the hole 0.6-2.0 cm off the peg's axis in 16 of 20 failures (0.1-1.3
+# cm in its successes); its energy was lower there than with the hole on the axis, so
+# the offset is the model's, not the sampler's. Mug `full`, 100 trials, models/mug's
+# pick: seeds 100000+ 0.72 against 0.59, fresh seeds 200000+ 0.66 against 0.58, and
+# faster (fewer neighbours per query point). Run to run the spread is wide: place after
+# the same picks, seeds 100000-100039, r = 5: 19/39 and 22/39 (150 and 300 iterations),
 # r = 3: 34/39 (the shipped seed 0), 21/39 (seed 1), 24/39 (300 iterations); r = 2.5:
-# 21/39, r = 2: 7/39 (a patchy field between 1.7 cm voxels).
+# 21/39, r = 2: 7/39 (a patchy field between 1.7 cm voxels). The plates keep 5 cm: with
+# 3, bowl 26/39 against 31/39, bottle 4/20 against 5/20 (same seeds).
 # `edf train --model-section place=place_peg`.
 place_peg: &place_peg
   <<: *place
