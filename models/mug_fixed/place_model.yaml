@@ -12,7 +12,7 @@ scene_encoder:
   radial_hidden: 32
   num_neighbors: 15.0
 key_field:
-  radius_cm: 5.0
+  radius_cm: 3.0
   directional_channels: 2
   cell_fraction: 0.5
 grasp_encoder:
