@@ -42,7 +42,7 @@ place: &place
     num_basis: 10
     radial_hidden: 32
     num_neighbors: 15.0
-  key_field:
+  key_field: &place_key_field
     radius_cm: 5.0
     directional_channels: 2
     cell_fraction: 0.5
@@ -81,9 +81,8 @@ place_colour: &place_colour
 place_peg: &place_peg
   <<: *place
   key_field:
+    <<: *place_key_field
     radius_cm: 3.0
-    directional_channels: 2
-    cell_fraction: 0.5
 
 # The type-0-only ablation (the paper's NDF-like baseline, Table III): each section above
 # with 74 type-0 descriptor channels (the dimension of 10x0e+10x1o+4x2e+2x3o) and nothing
