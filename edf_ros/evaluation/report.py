@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections import Counter
+import re
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import numpy as np
 from edf_ros.evaluation.runner import TrialResult
 from edf_ros.evaluation.stats import wilson_interval
 
-__all__ = ["summarize", "write_report"]
+__all__ = ["group_reasons", "summarize", "write_report"]
 
 
 def _rate(successes: int, trials: int) -> dict:
@@ -27,6 +28,28 @@ def _rate(successes: int, trials: int) -> dict:
 def _median(values) -> float | None:
     finite = [v for v in values if v is not None and np.isfinite(v)]
     return float(np.median(finite)) if finite else None
+
+
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?")  # a measured value, not a name's digit
+
+
+def group_reasons(reasons: dict[str, int]) -> list[tuple[str, int]]:
+    """Failure reasons of one kind (the same text but for its measured numbers) merged
+    into one row, each number shown as the range it took: ``object is tilted 80-99 deg``.
+    Most frequent first."""
+    groups: dict[str, list[tuple[list[str], int]]] = defaultdict(list)
+    for reason, count in reasons.items():
+        numbers = [n.removeprefix("-") if float(n) == 0 else n for n in _NUMBER.findall(reason)]
+        groups[_NUMBER.sub("#", reason)].append((numbers, count))
+    rows = []
+    for kind, members in groups.items():
+        text = kind
+        for slot in range(kind.count("#")):
+            values = sorted({numbers[slot] for numbers, _ in members}, key=float)
+            span = values[0] if len(values) == 1 else f"{values[0]} to {values[-1]}"
+            text = text.replace("#", span, 1)
+        rows.append((text, sum(count for _, count in members)))
+    return sorted(rows, key=lambda row: -row[1])
 
 
 def summarize(results: list[TrialResult]) -> dict:
@@ -74,7 +97,10 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
         "",
         "| failure reason | trials |",
         "|---|---|",
-        *[f"| {reason} | {count} |" for reason, count in summary["failure_reasons"].items()],
+        *[
+            f"| {reason} | {count} |"
+            for reason, count in group_reasons(summary["failure_reasons"])
+        ],
         "",
         *[f"![trial]({p.name})" for p in sorted(out_dir.glob("trial_*.png"))],
     ]

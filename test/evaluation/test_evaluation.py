@@ -90,6 +90,26 @@ def test_report_counts_rates_and_reasons(tmp_path):
     assert "| **total** | **0.50" in (tmp_path / "report.md").read_text()
 
 
+def test_failure_reasons_of_one_kind_share_a_row_with_their_range():
+    from edf_ros.evaluation.report import group_reasons
+
+    reasons = {
+        "object is tilted 85 deg (not upright)": 2,
+        "object is tilted 120 deg (not upright)": 1,
+        "object is tilted 90 deg (not upright)": 1,
+        "rose -0.000 m": 1,
+        "rose 0.000 m": 2,
+        "grasp pose collides with distractor2": 1,
+        "grasp pose collides with distractor3": 1,
+    }
+    assert group_reasons(reasons) == [
+        ("object is tilted 85 to 120 deg (not upright)", 4),
+        ("rose 0.000 m", 3),
+        ("grasp pose collides with distractor2", 1),  # a name's digits are not a measure
+        ("grasp pose collides with distractor3", 1),
+    ]
+
+
 def test_tables_print_ours_beside_the_papers_and_say_what_was_not_run(tmp_path):
     from edf_ros.evaluation.tables import report_name, write_tables
 
