@@ -366,13 +366,22 @@ class Episode:
         self.world.step(self.world.steps_for(0.3))
         rise = self.world.object_pose(TARGET)[2, 3] - start_z
         if self.gripper.fingers_touch(TARGET) == 0:
+            held = ", ".join(self._held_instead()) or "nothing"
             return StageResult(
-                False, f"object not in the gripper after the lift (rose {rise:.3f} m)"
+                False,
+                f"object not in the gripper after the lift (rose {rise:.3f} m; "
+                f"the fingers hold {held})",
             )
         if rise < ex.pick_success_rise_m:
             return StageResult(False, f"object rose only {rise:.3f} m")
         self.holding = True
         return StageResult(True)
+
+    def _held_instead(self) -> list[str]:
+        """What the fingers closed on when they missed the target (distractors by kind)."""
+        names = (n for n in self.world.bodies if n not in (TARGET, self.gripper.NAME))
+        touched = {n for n in names if self.gripper.fingers_touch(n)}
+        return sorted({"a distractor" if n.startswith("distractor") else n for n in touched})
 
     def _park_holding(self) -> StageResult:
         """Carry the grasped object up to the observation height (off the scene cameras)."""

@@ -124,6 +124,7 @@ def test_missed_grasp_and_bad_place_fail_cleanly(ci_config):
     with Episode("bowl", "upright", 1, ci_config) as episode:
         result = episode.execute_pick(_pose([0.2, 0.2, 0.05]))  # empty table
         assert not result and "not in the gripper" in result.reason
+        assert result.reason.endswith("the fingers hold nothing)")
     with Episode("bowl", "upright", 1, ci_config) as episode:
         assert episode.execute_pick(episode.expert_pick_pose("rim"))
         assert "unreachable" in episode.execute_place(_pose([0, 3.0, 0.3])).reason
