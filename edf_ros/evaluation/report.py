@@ -35,7 +35,7 @@ _NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?")  # a measured value, not a na
 
 def group_reasons(reasons: dict[str, int]) -> list[tuple[str, int]]:
     """Failure reasons of one kind (the same text but for its measured numbers) merged
-    into one row, each number shown as the range it took: ``object is tilted 80-99 deg``.
+    into one row, each number shown as the range it took: ``tilted 80 to 99 deg``.
     Most frequent first."""
     groups: dict[str, list[tuple[list[str], int]]] = defaultdict(list)
     for reason, count in reasons.items():
