@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 from tqdm import tqdm
@@ -56,6 +57,7 @@ def evaluate(args, task: str, checkpoint: Path, scenario: str, out: Path) -> dic
         "checkpoint": str(checkpoint),
         "sampler": args.sampler,
         "seeds": seeds,
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     start = time.perf_counter()
     trials = run_trials(

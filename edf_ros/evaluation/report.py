@@ -85,7 +85,8 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
         f"# {header['task']} — scenario `{header['scenario']}`",
         "",
         f"Checkpoint `{header['checkpoint']}`, sampler `{header['sampler']}`, "
-        f"{len(results)} trials, seeds {header['seeds'][0]}..{header['seeds'][-1]}.",
+        f"{len(results)} trials, seeds {header['seeds'][0]}..{header['seeds'][-1]}"
+        + (f", started {header['started_utc']} (UTC)." if "started_utc" in header else "."),
         "",
         "| stage | success [95% CI] |",
         "|---|---|",

@@ -88,6 +88,8 @@ def test_report_counts_rates_and_reasons(tmp_path):
     document = json.loads((tmp_path / "report.json").read_text())
     assert document["summary"]["total"]["rate"] == 0.5 and len(document["trials"]) == 4
     assert "| **total** | **0.50" in (tmp_path / "report.md").read_text()
+    write_report(tmp_path, {**header, "started_utc": "2026-12-15T04:00:00+00:00"}, results)
+    assert "started 2026-12-15T04:00:00+00:00 (UTC)." in (tmp_path / "report.md").read_text()
 
 
 def test_failure_reasons_of_one_kind_share_a_row_with_their_range():
