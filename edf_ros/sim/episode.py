@@ -381,7 +381,7 @@ class Episode:
         """What the fingers closed on when they missed the target (distractors by kind)."""
         names = (n for n in self.world.bodies if n not in (TARGET, self.gripper.NAME))
         touched = {n for n in names if self.gripper.fingers_touch(n)}
-        return sorted({"a distractor" if n.startswith("distractor") else n for n in touched})
+        return sorted({"a distractor" if n in self.scene.distractors else n for n in touched})
 
     def _park_holding(self) -> StageResult:
         """Carry the grasped object up to the observation height (off the scene cameras)."""
