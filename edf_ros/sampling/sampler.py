@@ -27,6 +27,7 @@ for the same random numbers (left equivariance of the sampler itself).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,7 +37,6 @@ import torch
 from torch import Tensor
 
 from edf_ros.geometry import (
-    geodesic_angle,
     matrix_to_quaternion,
     quaternion_to_matrix,
     random_rotation,
@@ -286,14 +286,19 @@ def merge_poses(
     order = torch.argsort(energies)
     poses, energies = poses[order], energies[order]
     rotation, translation = transform_to_rt(poses)
-    unassigned = torch.ones(len(poses), dtype=torch.bool)
+    # numpy, row by row: a torch call per chain cost more than the comparisons themselves.
+    # The angle test uses cos(angle) = (trace(R_a^T R_b) - 1) / 2, a dot product of rows.
+    flat_rotation = rotation.detach().reshape(-1, 9).double().cpu().numpy()
+    positions = translation.detach().double().cpu().numpy()
+    cos_limit = math.cos(angle_rad)
+    unassigned = np.ones(len(poses), dtype=bool)
     kept, counts = [], []
     for i in range(len(poses)):
         if not unassigned[i]:
             continue
-        close = (translation - translation[i]).norm(dim=-1) < translation_m
-        close &= geodesic_angle(rotation[i].expand_as(rotation), rotation) < angle_rad
-        members = close & unassigned
+        near = np.square(positions - positions[i]).sum(1) < translation_m**2
+        aligned = (flat_rotation @ flat_rotation[i] - 1) / 2 > cos_limit
+        members = near & aligned & unassigned
         kept.append(i)
         counts.append(int(members.sum()))
         unassigned &= ~members

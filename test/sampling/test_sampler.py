@@ -168,6 +168,21 @@ def test_merge_poses_keeps_distinct_modes():
     assert counts.tolist() == [1, 2, 2]
 
 
+def test_merge_poses_thresholds_are_the_geodesic_angle_and_the_distance():
+    # rotations about a random axis by 14 and 16 degrees, offsets of 9 and 11 mm
+    axis = torch.tensor([0.3, -0.5, 0.8], dtype=torch.float64)
+    axis = axis / axis.norm()
+    poses = torch.eye(4, dtype=torch.float64).repeat(5, 1, 1)
+    poses[1, :3, :3] = so3_exp(math.radians(14) * axis)
+    poses[2, :3, :3] = so3_exp(math.radians(16) * axis)
+    poses[3, :3, 3] = 0.009 * axis
+    poses[4, :3, 3] = 0.011 * axis
+    energies = torch.arange(5, dtype=torch.float64)
+    kept, _, counts = merge_poses(poses, energies, 0.01, math.radians(15))
+    assert torch.equal(kept, poses[[0, 2, 4]])
+    assert counts.tolist() == [3, 1, 1]
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(ValueError, match="num_chains"):
         SamplerConfig(num_chains=0)
