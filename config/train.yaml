@@ -62,6 +62,17 @@ place: &place
   checkpoint_every: 25
   seed: 0
 
+# Place with the checkpoint holding the mean of about the last 20 iterates
+# (TrainConfig.weight_average_decay). `full`, 100 trials, shipped picks, same seeds:
+# mug 0.70 against 0.72, bowl 0.80 against 0.78, bottle 0.19 against 0.14; mug place after
+# expert picks, validation seeds 300000-300039: 32 against 29 of 39 (seed 0), 24 against
+# 22 (seed 1). Within the spread of one recipe from run to run (19-32 of 39), so not used
+# by the shipped models. `edf train --train-section place=place_average`
+# (place_plate_average for the plates).
+place_average:
+  <<: *place
+  weight_average_decay: 0.95
+
 # Place on a plate (bowl, bottle): also ask for a descriptor match at the demo (see
 # TrainConfig.demo_energy_weight). Bowl place, 32 trials with expert picks: 0 -> 10/32,
 # 0.05 -> 18/32; mug place, 31 trials: 0 -> 12/31, 0.05 -> 7/31, so the mug keeps `place`.
@@ -69,3 +80,8 @@ place: &place
 place_plate:
   <<: *place
   demo_energy_weight: 0.05
+
+place_plate_average:
+  <<: *place
+  demo_energy_weight: 0.05
+  weight_average_decay: 0.95

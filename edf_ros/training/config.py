@@ -111,6 +111,11 @@ class TrainConfig:
     """Shift the voxel grid by a random offset before downsampling, per iteration."""
     views: ViewAugmentation = field(default_factory=ViewAugmentation)
     """Re-observation of the demonstration's neighbourhood from random cameras."""
+    weight_average_decay: float = 0.0
+    """0: the checkpoint holds the last iterate. d in (0, 1): it holds an exponential moving
+    average of the weights, updated after every step with decay d (Polyak averaging; the
+    mean over roughly the last 1 / (1 - d) steps). One demonstration per step makes each
+    step's gradient noisy, and the last iterate is one draw from that noise."""
     checkpoint_every: int = 50
     """Save the weights and the resumable training state every this many iterations."""
     seed: int = 0
@@ -123,6 +128,10 @@ class TrainConfig:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if not self.learning_rate > 0 or not self.temperature > 0:
             raise ValueError("learning_rate and temperature must be > 0")
+        if not 0 <= self.weight_average_decay < 1:
+            raise ValueError(
+                f"weight_average_decay must be in [0, 1), got {self.weight_average_decay!r}"
+            )
         if self.point_jitter_voxels < 0 or self.colour_jitter < 0:
             raise ValueError("jitter scales must be >= 0")
         if not self.demo_energy_weight >= 0:

@@ -78,6 +78,12 @@ class _StageRun:
         self.out_dir, self.stage, self.mcmc_sampler = Path(out_dir), stage, mcmc_sampler
         self.negative_sampler = negative_sampler
         self.optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+        # the moving average of the weights (config.weight_average_decay), by parameter name
+        self.average = (
+            {name: p.detach().clone() for name, p in model.named_parameters()}
+            if config.weight_average_decay
+            else None
+        )
         self.paths = {
             kind: self.out_dir / name
             for kind, name in {
@@ -104,6 +110,8 @@ class _StageRun:
             )
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
+        if self.average is not None:
+            self.average = {name: value.clone() for name, value in state["average"].items()}
         self._truncate_log(state["iteration"])
         return int(state["iteration"])
 
@@ -113,8 +121,34 @@ class _StageRun:
             lines = log.read_text().splitlines()[:iterations_done]
             log.write_text("".join(line + "\n" for line in lines))
 
+    def _update_average(self) -> None:
+        if self.average is None:
+            return
+        with torch.no_grad():
+            for name, p in self.model.named_parameters():
+                self.average[name].lerp_(p, 1 - self.config.weight_average_decay)
+
+    def _set_parameters(self, values: dict[str, torch.Tensor]) -> None:
+        with torch.no_grad():
+            for name, p in self.model.named_parameters():
+                p.copy_(values[name])
+
+    def _save_weights(self, iteration: int) -> None:
+        metadata = {"iteration": iteration}
+        if self.average is None:
+            save_checkpoint(self.model, self.paths["checkpoint"], metadata=metadata)
+            return
+        # the checkpoint gets the averaged weights; training goes on from the iterate
+        iterate = {name: p.detach().clone() for name, p in self.model.named_parameters()}
+        self._set_parameters(self.average)
+        try:
+            metadata["weight_average_decay"] = self.config.weight_average_decay
+            save_checkpoint(self.model, self.paths["checkpoint"], metadata=metadata)
+        finally:
+            self._set_parameters(iterate)
+
     def save(self, iteration: int) -> None:
-        save_checkpoint(self.model, self.paths["checkpoint"], metadata={"iteration": iteration})
+        self._save_weights(iteration)
         state = {
             "format_version": STATE_FORMAT_VERSION,
             "iteration": iteration,
@@ -122,6 +156,8 @@ class _StageRun:
             "model": self.model.state_dict(),
             "optimizer": self.optimizer.state_dict(),
         }
+        if self.average is not None:
+            state["average"] = self.average
         _atomic_torch_save(state, self.paths["state"])
         plot_curve(self.paths["log"], self.paths["curve"], self.stage)
 
@@ -256,6 +292,8 @@ class _StageRun:
                     self.save(iteration + 1)
         if start_iteration >= cfg.iterations:
             plot_curve(self.paths["log"], self.paths["curve"], self.stage)
+        if self.average is not None:  # end holding what the checkpoint holds
+            self._set_parameters(self.average)
         return [json.loads(line) for line in self.paths["log"].read_text().splitlines()]
 
     def _step(self, iteration: int) -> dict:
@@ -276,6 +314,7 @@ class _StageRun:
             totals += (loss.item(), demo_energy, negative_energy, rank)
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), 10.0)
         self.optimizer.step()
+        self._update_average()
         loss, demo_energy, negative_energy, rank = totals / len(chosen)
         return {
             "iteration": iteration + 1,
@@ -323,6 +362,9 @@ def train_stage(
     negative_sampler: SamplerConfig | None = None,
 ) -> list[dict]:
     """Train ``model`` in place on ``examples``; resumes from ``out_dir`` if a state is there.
+
+    With ``config.weight_average_decay`` the model ends holding the averaged weights, as
+    the checkpoint does (the training state keeps the iterate, to resume from).
 
     Args:
         model: a fresh (or resumed) EDF model of the stage's mode.

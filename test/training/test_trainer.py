@@ -1,5 +1,6 @@
 """A tiny training run lowers the demo's energy, logs, checkpoints and resumes."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -168,3 +169,64 @@ def test_model_negatives_can_start_from_the_aligned_pool(examples, tmp_path, mon
     without, with_pool = pools
     assert without is None
     assert with_pool is not None and with_pool.shape[1:] == (4, 4) and len(with_pool) > 0
+
+
+@pytest.mark.slow
+def test_weight_average_is_what_the_checkpoint_holds_and_resumes(examples, tmp_path, monkeypatch):
+    from edf_ros.training import trainer
+
+    decay = 0.5
+    config = TrainConfig(
+        iterations=4, demos_per_iteration=1, checkpoint_every=2, weight_average_decay=decay,
+        negatives=NegativeConfig(num_near=16, num_far=16),
+    )  # fmt: skip
+    plain = dataclasses.replace(config, weight_average_decay=0.0)
+    torch.manual_seed(0)
+    model = EDFModel(small_model_config())
+    iterates = [{k: v.detach().clone() for k, v in model.named_parameters()}]
+    original_step = trainer._StageRun._step
+
+    def step_and_record(self, iteration):  # the plain run's iterate after every step
+        record = original_step(self, iteration)
+        iterates.append({k: v.detach().clone() for k, v in self.model.named_parameters()})
+        return record
+
+    monkeypatch.setattr(trainer._StageRun, "_step", step_and_record)
+    train_stage(model, examples, plain, tmp_path / "plain", "pick", progress=False)
+    monkeypatch.undo()
+    assert len(iterates) == 5
+    expected = dict(iterates[0])
+    for iterate in iterates[1:]:
+        expected = {k: decay * expected[k] + (1 - decay) * iterate[k] for k in expected}
+
+    torch.manual_seed(0)
+    first = EDFModel(small_model_config())
+    run_dir = tmp_path / "averaged"
+    _train_until(first, examples, config, run_dir, stop_after=2)
+    torch.manual_seed(123)
+    second = EDFModel(small_model_config())
+    train_stage(second, examples, config, run_dir, "pick", progress=False)
+    loaded = dict(load_checkpoint(run_dir / "pick.pt").named_parameters())
+    for key, value in expected.items():
+        assert torch.allclose(loaded[key], value, atol=1e-5), key
+        assert torch.equal(dict(second.named_parameters())[key], loaded[key]), key
+    # the average differs from the last iterate: the checkpoint is not the iterate
+    assert any(not torch.allclose(expected[k], iterates[-1][k]) for k in expected)
+
+
+def test_every_shipped_training_section_loads_and_the_averaged_ones_differ_only_so():
+    from pathlib import Path
+
+    import yaml
+
+    from edf_ros.config import load_config
+
+    path = Path(__file__).parents[2] / "config" / "train.yaml"
+    sections = {
+        name: load_config(TrainConfig, path, name) for name in yaml.safe_load(path.read_text())
+    }
+    assert {"pick", "place", "place_plate", "place_average"} <= set(sections)
+    assert sections["pick"].weight_average_decay == 0.0
+    for averaged, base in (("place_average", "place"), ("place_plate_average", "place_plate")):
+        assert sections[averaged].weight_average_decay > 0
+        assert dataclasses.replace(sections[averaged], weight_average_decay=0.0) == sections[base]
