@@ -66,8 +66,8 @@ place: &place
 # (TrainConfig.weight_average_decay). `full`, 100 trials, shipped picks, same seeds:
 # mug 0.70 against 0.72, bowl 0.80 against 0.78, bottle 0.19 against 0.14; mug place after
 # expert picks, validation seeds 300000-300039: 32 against 29 of 39 (seed 0), 24 against
-# 22 (seed 1). Within the spread of one recipe from run to run (19-32 of 39), so not used
-# by the shipped models. `edf train --train-section place=place_average`
+# 22 (seed 1). Smaller than the spread between training seeds (29 and 22 for `place`),
+# so not used by the shipped models. `edf train --train-section place=place_average`
 # (place_plate_average for the plates).
 place_average:
   <<: *place
