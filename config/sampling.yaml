@@ -93,3 +93,12 @@ train_negatives:
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
 
+# `default`, with the merged poses ranked by the mean energy of 32 poses drawn around each
+# (3 mm, 0.05 rad): a wide well above a narrow spike. `full`, 100 trials, same seeds (the
+# same chains; only the ranking differs): mug 0.73 against 0.72 (12 trials gained, 11
+# lost), bowl 0.78 against 0.78 (9 and 9), so not the default. `--sampler basin`.
+basin:
+  <<: *default
+  basin_samples: 32
+  basin_rotation_std_rad: 0.05
+  basin_translation_std_m: 0.003

@@ -69,6 +69,15 @@ class SamplerConfig:
     """Poses closer than this in translation and ``merge_angle_rad`` in rotation are merged."""
     merge_angle_rad: float = math.radians(15.0)
     """Rotation threshold for merging near-duplicate poses."""
+    basin_samples: int = 0
+    """0: the merged poses are ranked by their own energy. N > 0: by the mean energy of N
+    poses drawn around each (body-frame Gaussian noise of ``basin_rotation_std_rad`` and
+    ``basin_translation_std_m``), so a wide well ranks above a narrow spike of the same
+    depth: the wide one holds more of the distribution's mass."""
+    basin_rotation_std_rad: float = 0.05
+    """Rotation noise of the basin samples, radians."""
+    basin_translation_std_m: float = 0.003
+    """Translation noise of the basin samples, metres."""
 
     def __post_init__(self) -> None:
         counts = (
@@ -78,6 +87,7 @@ class SamplerConfig:
             "mh_steps",
             "langevin_steps",
             "refine_steps",
+            "basin_samples",
         )
         for name in counts:
             value = getattr(self, name)
@@ -89,7 +99,8 @@ class SamplerConfig:
             "temperature", "init_offset_std_m", "mh_rotation_std_rad", "mh_translation_std_m",
             "langevin_rotation_dt", "langevin_translation_dt", "langevin_max_rotation_step_rad",
             "langevin_max_translation_step_m", "refine_rotation_lr", "refine_translation_lr",
-            "merge_translation_m", "merge_angle_rad",
+            "merge_translation_m", "merge_angle_rad", "basin_rotation_std_rad",
+            "basin_translation_std_m",
         )  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:

@@ -66,7 +66,7 @@ class SampleResult:
 
     Attributes:
         poses: (K, 4, 4) distinct poses, lowest energy first.
-        energies: (K,) their energies.
+        energies: (K,) their energies (with ``basin_samples``: their basins' mean energies).
         counts: (K,) how many chains were merged into each pose.
         chain_poses: (C, 4, 4) every chain's final pose, before merging.
         chain_energies: (C,) their energies.
@@ -275,6 +275,22 @@ def _refine(energy_fn, poses, config, box):
     return transform_from_rt(rotation @ so3_exp(omega), world_translation()).detach()
 
 
+def _basin_energies(energy_fn, poses: Tensor, config, generator) -> Tensor:
+    """(K,) mean energy of ``config.basin_samples`` body-frame perturbations of each pose."""
+    count, samples = len(poses), config.basin_samples
+    rotation, translation = transform_to_rt(poses)
+    rotation = rotation.repeat_interleave(samples, 0)
+    translation = translation.repeat_interleave(samples, 0)
+    d_rot = so3_exp(config.basin_rotation_std_rad * _randn(translation.shape, generator, poses))
+    d_trans = config.basin_translation_std_m * _randn(translation.shape, generator, poses)
+    perturbed = transform_from_rt(
+        rotation @ d_rot, translation + (rotation @ d_trans[..., None])[..., 0]
+    )
+    with torch.no_grad():
+        energies = torch.cat([energy_fn(chunk) for chunk in perturbed.split(4096)])
+    return energies.reshape(count, samples).mean(1)
+
+
 def merge_poses(
     poses: Tensor, energies: Tensor, translation_m: float, angle_rad: float
 ) -> tuple[Tensor, Tensor, Tensor]:
@@ -382,5 +398,9 @@ def sample_poses(
     kept, kept_energies, counts = merge_poses(
         poses, energies, config.merge_translation_m, config.merge_angle_rad
     )
+    if config.basin_samples:
+        kept_energies = _basin_energies(energy_fn, kept, config, generator)
+        order = torch.argsort(kept_energies)
+        kept, kept_energies, counts = kept[order], kept_energies[order], counts[order]
     timings["merge"] = time.perf_counter() - start
     return SampleResult(kept, kept_energies, counts, poses, energies, timings)

@@ -168,6 +168,33 @@ def test_merge_poses_keeps_distinct_modes():
     assert counts.tolist() == [1, 2, 2]
 
 
+def test_basin_ranking_puts_a_wide_well_above_a_slightly_deeper_spike():
+    wide, spike = torch.tensor([0.05, 0.0, 0.0]), torch.tensor([-0.05, 0.0, 0.0])
+
+    def energy(poses):
+        t = poses[:, :3, 3]
+        well = torch.exp(-(t - wide).square().sum(-1) / (2 * 0.02**2))
+        narrow = 1.01 * torch.exp(-(t - spike).square().sum(-1) / (2 * 0.001**2))
+        return -torch.maximum(well, narrow)
+
+    pool = torch.eye(4, dtype=torch.float64).repeat(2, 1, 1)
+    pool[0, :3, 3], pool[1, :3, 3] = wide, spike
+    plain = SamplerConfig(
+        num_chains=2, init_candidates=1, mh_steps=0, resample=False, langevin_steps=0,
+        refine_steps=0,
+    )  # fmt: skip
+    ranked = {}
+    for name, config in (("own", plain), ("basin", dataclasses.replace(plain, basin_samples=64))):
+        result = sample_poses(
+            energy, config, (-0.1,) * 3, (0.1,) * 3, torch.Generator().manual_seed(0),
+            dtype=torch.float64, start_pool=pool,
+        )  # fmt: skip
+        ranked[name] = result.poses[:, 0, 3].tolist()
+        assert torch.all(result.energies[1:] >= result.energies[:1])
+    assert ranked["own"] == pytest.approx([-0.05, 0.05])
+    assert ranked["basin"] == pytest.approx([0.05, -0.05])
+
+
 def test_merge_poses_thresholds_are_the_geodesic_angle_and_the_distance():
     # rotations about a random axis by 14 and 16 degrees, offsets of 9 and 11 mm
     axis = torch.tensor([0.3, -0.5, 0.8], dtype=torch.float64)
@@ -208,6 +235,9 @@ def test_shipped_schedules_load():
     fast = load_config(SamplerConfig, path, "fast")  # the default with cheaper start ranking
     assert fast.start_query_points == 8 and default.start_query_points == 0
     assert dataclasses.replace(fast, start_query_points=0) == default
+    basin = load_config(SamplerConfig, path, "basin")  # the default ranked by basins
+    assert basin.basin_samples > 0 and default.basin_samples == 0
+    assert dataclasses.replace(basin, basin_samples=0) == default
 
 
 def test_chains_never_leave_the_translation_box(generator):
