@@ -141,17 +141,23 @@ def _randn(shape, generator, like: Tensor) -> Tensor:
     return torch.randn(shape, generator=generator, dtype=like.dtype).to(like.device)
 
 
+def _body_perturbed(poses: Tensor, rotation_std: float, translation_std: float, generator):
+    """``poses`` moved by Gaussian noise drawn in each pose's own frame: moving all poses by
+    a rigid transform moves the results by it too (left equivariance)."""
+    rotation, translation = transform_to_rt(poses)
+    d_rot = so3_exp(rotation_std * _randn(translation.shape, generator, poses))
+    d_trans = translation_std * _randn(translation.shape, generator, poses)
+    return transform_from_rt(
+        rotation @ d_rot, translation + (rotation @ d_trans[..., None])[..., 0]
+    )
+
+
 def _metropolis_hastings(energy_fn, poses, config, generator, box):
     with torch.no_grad():
         energies = energy_fn(poses)
         for _ in range(config.mh_steps):
-            rotation, translation = transform_to_rt(poses)
-            d_rot = so3_exp(
-                config.mh_rotation_std_rad * _randn(translation.shape, generator, poses)
-            )
-            d_trans = config.mh_translation_std_m * _randn(translation.shape, generator, poses)
-            proposal = transform_from_rt(
-                rotation @ d_rot, translation + (rotation @ d_trans[..., None])[..., 0]
+            proposal = _body_perturbed(
+                poses, config.mh_rotation_std_rad, config.mh_translation_std_m, generator
             )
             proposal_energies = energy_fn(proposal)
             log_accept = (energies - proposal_energies) / config.temperature
@@ -278,13 +284,11 @@ def _refine(energy_fn, poses, config, box):
 def _basin_energies(energy_fn, poses: Tensor, config, generator) -> Tensor:
     """(K,) mean energy of ``config.basin_samples`` body-frame perturbations of each pose."""
     count, samples = len(poses), config.basin_samples
-    rotation, translation = transform_to_rt(poses)
-    rotation = rotation.repeat_interleave(samples, 0)
-    translation = translation.repeat_interleave(samples, 0)
-    d_rot = so3_exp(config.basin_rotation_std_rad * _randn(translation.shape, generator, poses))
-    d_trans = config.basin_translation_std_m * _randn(translation.shape, generator, poses)
-    perturbed = transform_from_rt(
-        rotation @ d_rot, translation + (rotation @ d_trans[..., None])[..., 0]
+    perturbed = _body_perturbed(
+        poses.repeat_interleave(samples, 0),
+        config.basin_rotation_std_rad,
+        config.basin_translation_std_m,
+        generator,
     )
     with torch.no_grad():
         energies = torch.cat([energy_fn(chunk) for chunk in perturbed.split(4096)])
