@@ -77,11 +77,10 @@ place_average:
 # TrainConfig.demo_energy_weight). Bowl place, 32 trials with expert picks: 0 -> 10/32,
 # 0.05 -> 18/32; mug place, 31 trials: 0 -> 12/31, 0.05 -> 7/31, so the mug keeps `place`.
 # `edf train --train-section place=place_plate`.
-place_plate:
+place_plate: &place_plate
   <<: *place
   demo_energy_weight: 0.05
 
 place_plate_average:
-  <<: *place
-  demo_energy_weight: 0.05
+  <<: *place_plate
   weight_average_decay: 0.95

@@ -141,6 +141,12 @@ def _randn(shape, generator, like: Tensor) -> Tensor:
     return torch.randn(shape, generator=generator, dtype=like.dtype).to(like.device)
 
 
+def _chunked_energies(energy_fn, poses: Tensor, chunk: int = 2048) -> Tensor:
+    """Energies of many poses without gradient, a bounded batch at a time (memory)."""
+    with torch.no_grad():
+        return torch.cat([energy_fn(part) for part in poses.split(chunk)])
+
+
 def _body_perturbed(poses: Tensor, rotation_std: float, translation_std: float, generator):
     """``poses`` moved by Gaussian noise drawn in each pose's own frame: moving all poses by
     a rigid transform moves the results by it too (left equivariance)."""
@@ -205,8 +211,7 @@ def _importance_start(
     candidates = torch.cat(candidates)
     rotation, translation = transform_to_rt(candidates)
     candidates = transform_from_rt(rotation, box.project(translation))
-    with torch.no_grad():
-        energies = torch.cat([energy_fn(chunk) for chunk in candidates.split(2048)])
+    energies = _chunked_energies(energy_fn, candidates)
     logits = -(energies - energies.min()) / config.temperature
     take = min(config.num_chains, len(candidates))
     chosen = torch.multinomial(torch.softmax(logits, 0), take, False, generator=generator)
@@ -290,9 +295,7 @@ def _basin_energies(energy_fn, poses: Tensor, config, generator) -> Tensor:
         config.basin_translation_std_m,
         generator,
     )
-    with torch.no_grad():
-        energies = torch.cat([energy_fn(chunk) for chunk in perturbed.split(4096)])
-    return energies.reshape(count, samples).mean(1)
+    return _chunked_energies(energy_fn, perturbed).reshape(count, samples).mean(1)
 
 
 def merge_poses(
