@@ -177,21 +177,25 @@ def hat(omega: Tensor) -> Tensor:
     )
 
 
-def _sinc_terms(theta: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """A = sin(t)/t, B = (1-cos t)/t^2, C = (t - sin t)/t^3, with small-angle series."""
+def _sinc_terms(theta: Tensor, with_c: bool = True) -> tuple[Tensor, Tensor, Tensor | None]:
+    """A = sin(t)/t, B = (1-cos t)/t^2, C = (t - sin t)/t^3 (None unless ``with_c``), with
+    small-angle series."""
     small = theta < _SMALL_ANGLE
     t = torch.where(small, torch.ones_like(theta), theta)
     t2 = theta * theta
-    a = torch.where(small, 1 - t2 / 6, torch.sin(t) / t)
+    sin_t = torch.sin(t)
+    a = torch.where(small, 1 - t2 / 6, sin_t / t)
     b = torch.where(small, 0.5 - t2 / 24, (1 - torch.cos(t)) / (t * t))
-    c = torch.where(small, 1.0 / 6 - t2 / 120, (t - torch.sin(t)) / (t * t * t))
+    if not with_c:
+        return a, b, None
+    c = torch.where(small, 1.0 / 6 - t2 / 120, (t - sin_t) / (t * t * t))
     return a, b, c
 
 
 def so3_exp(omega: Tensor) -> Tensor:
     """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``omega (..., 3)`` (Rodrigues)."""
     theta = omega.norm(dim=-1)
-    a, b, _ = _sinc_terms(theta)
+    a, b, _ = _sinc_terms(theta, with_c=False)
     k = hat(omega)
     eye = torch.eye(3, dtype=omega.dtype, device=omega.device).expand(k.shape)
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
@@ -236,11 +240,12 @@ def perturb_rotation(
 def transform_from_rt(rotation: Tensor, translation: Tensor) -> Tensor:
     """Homogeneous transforms ``(..., 4, 4)`` from ``R (..., 3, 3)`` and ``t (..., 3)``."""
     batch = torch.broadcast_shapes(rotation.shape[:-2], translation.shape[:-1])
-    out = torch.zeros(batch + (4, 4), dtype=rotation.dtype, device=rotation.device)
-    out[..., :3, :3] = rotation
-    out[..., :3, 3] = translation
-    out[..., 3, 3] = 1.0
-    return out
+    # two concatenations rather than three slice writes: fewer autograd nodes per call
+    top = torch.cat(
+        (rotation.expand(batch + (3, 3)), translation.expand(batch + (3,))[..., None]), -1
+    )
+    bottom = rotation.new_tensor([0.0, 0.0, 0.0, 1.0]).expand(batch + (1, 4))
+    return torch.cat((top, bottom), -2)
 
 
 def transform_to_rt(transform: Tensor) -> tuple[Tensor, Tensor]:

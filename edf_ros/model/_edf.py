@@ -246,6 +246,9 @@ class EDFModel(nn.Module):
         self.wigner = WignerD(self.irreps_descriptor.lmax)
         num_channels = self.irreps_descriptor.num_irreps
         self.channel_logits = nn.Parameter(torch.zeros(num_channels))
+        # components per descriptor channel, for channel_weights (not saved: config-derived)
+        repeats = [ir.dim for mul, ir in self.irreps_descriptor for _ in range(mul)]
+        self.register_buffer("_channel_sizes", torch.tensor(repeats), persistent=False)
         if config.mode == "pick":
             points = torch.tensor(config.pick_query_points_cm, dtype=torch.get_default_dtype())
             self.pick_points_cm = nn.Parameter(points)
@@ -389,10 +392,7 @@ class EDFModel(nn.Module):
     def channel_weights(self) -> Tensor:
         """(D,) per-component weights: lambda of each descriptor channel, mean 1 over channels."""
         lam = torch.softmax(self.channel_logits, 0) * self.channel_logits.numel()
-        repeats = torch.tensor(
-            [ir.dim for mul, ir in self.irreps_descriptor for _ in range(mul)], device=self.device
-        )
-        return torch.repeat_interleave(lam, repeats)
+        return torch.repeat_interleave(lam, self._channel_sizes)
 
     def energy(self, poses: Tensor, scene: SceneEncoding, grasp: GraspEncoding) -> Tensor:
         """E(T | O_scene, O_grasp) for a batch of gripper poses.

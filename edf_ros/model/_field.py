@@ -46,23 +46,43 @@ _MAX_LOG_WEIGHT = 5.0
 class PointFeatures:
     """One encoded cloud, ready for field evaluations (all positions in centimetres).
 
+    Everything a field evaluation needs that does not depend on the positions is
+    computed here, once per observation: an energy call during sampling then costs
+    only the per-position work (which at 50 poses is dominated by per-op overhead).
+
     Attributes:
         points_cm: (N, 3) positions.
-        table: (N, 1 + D + C) per point: the weight exp(s_j) (s_j bounded to +-5), the
-            descriptor f_j, the C directional scalars g_j; one row is one gather per pair.
+        descriptors: (N, D) per-point descriptors f_j (contiguous: the embedding bag's table).
+        scalars: (N, 1 + C) per point: the weight exp(s_j) (s_j bounded to +-5), then the
+            C directional scalars g_j; one row is one gather per pair.
         grid: neighbour lookup structure over ``points_cm``.
+        kappa: () the vacuum's weight in the blend.
+        vacuum: (D,) kappa times the vacuum descriptor.
+        directional_matrix: (C * T, D) the directional channels' map from the summed
+            (scalar x monomial) products to the descriptor (T monomials of degrees 1..lmax:
+            harmonics coefficients and per-degree channel mix in one matrix); None if C = 0.
     """
 
     points_cm: Tensor
-    table: Tensor
+    descriptors: Tensor
+    scalars: Tensor
     grid: CellGrid
-    num_directional: int = 0
-    """C, the number of directional channels at the end of ``table``."""
+    kappa: Tensor
+    vacuum: Tensor
+    directional_matrix: Tensor | None = None
 
-    @property
-    def descriptors(self) -> Tensor:
-        """(N, D) per-point descriptors (the table's columns 1..D)."""
-        return self.table[:, 1 : self.table.shape[1] - self.num_directional]
+    def detached(self) -> PointFeatures:
+        """The same encoding cut from the autograd graph (for chains on a frozen model)."""
+        matrix = self.directional_matrix
+        return PointFeatures(
+            self.points_cm.detach(),
+            self.descriptors.detach(),
+            self.scalars.detach(),
+            self.grid,
+            self.kappa.detach(),
+            self.vacuum.detach(),
+            None if matrix is None else matrix.detach(),
+        )
 
 
 class DescriptorField(nn.Module):
@@ -111,12 +131,17 @@ class DescriptorField(nn.Module):
         """Package encoder output (N, irreps_in.dim) for field evaluations."""
         dim = self.irreps_out.dim
         log_weight = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim : dim + 1] / _MAX_LOG_WEIGHT)
-        table = torch.cat((torch.exp(log_weight), features[:, :dim], features[:, dim + 1 :]), 1)
+        kappa = torch.exp(self.log_kappa).to(features.dtype)
         return PointFeatures(
             points_cm=points_cm,
-            table=table,
+            descriptors=features[:, :dim].contiguous(),
+            scalars=torch.cat((torch.exp(log_weight), features[:, dim + 1 :]), 1),
             grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
-            num_directional=self.directional_channels,
+            kappa=kappa,
+            vacuum=kappa * self.vacuum_vector(features.dtype),
+            directional_matrix=self._directional_matrix(features.dtype)
+            if self.directional_channels
+            else None,
         )
 
     def vacuum_vector(self, dtype: torch.dtype) -> Tensor:
@@ -130,6 +155,23 @@ class DescriptorField(nn.Module):
                 parts.append(self.vacuum.new_zeros(mul * ir.dim, dtype=dtype))
         return torch.cat(parts)
 
+    def _directional_matrix(self, dtype: torch.dtype) -> Tensor:
+        """(C * T, D): [sum_j a_j g_jc m_t(offset_j)] @ it = sum_j a_j g_j Y_l(offset_j)
+        mixed to each type-l block (zero columns at l = 0), with m_t the monomials of
+        the harmonics: summing monomials per position and mapping once is cheaper than
+        mapping every pair to harmonics first."""
+        coefficients = self._harmonics.coefficients.to(dtype)  # (T, sum of 2l+1, l >= 1)
+        channels, terms = self.directional_channels, coefficients.shape[0]
+        blocks, mix = [], iter(self.mix)
+        for mul, ir in self.irreps_out:
+            if ir.l == 0:
+                blocks.append(coefficients.new_zeros(channels * terms, mul))
+                continue
+            harmonics = coefficients[:, ir.l * ir.l - 1 : (ir.l + 1) ** 2 - 1]  # (T, 2l+1)
+            block = torch.einsum("uc,ti->ctui", next(mix).to(dtype), harmonics)
+            blocks.append(block.reshape(channels * terms, mul * ir.dim))
+        return torch.cat(blocks, dim=1) / channels**0.5
+
     def forward(self, encoded: PointFeatures, positions_cm: Tensor) -> Tensor:
         """Evaluate the field.
 
@@ -142,45 +184,29 @@ class DescriptorField(nn.Module):
         """
         query_idx, point_idx = encoded.grid.pairs(positions_cm)
         offset = (positions_cm[query_idx] - encoded.points_cm[point_idx]) / self.radius_cm
-        num_pos, dim = positions_cm.shape[0], self.irreps_out.dim
-        table = encoded.table
+        num_pos = positions_cm.shape[0]
         # per pair, gather only the scalars (weight, directional channels); the descriptor
         # sum is an embedding bag (pairs come sorted by position), which never
         # materialises a (pairs x descriptor) product: the largest cost of an energy call
-        scalars = torch.cat((table[:, :1], table[:, 1 + dim :]), 1)[point_idx]  # (P, 1 + C)
+        scalars = encoded.scalars[point_idx]  # (P, 1 + C)
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
         weight = envelope * scalars[:, 0]
-        kappa = torch.exp(self.log_kappa).to(positions_cm.dtype)
-        total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + kappa
+        total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + encoded.kappa
         counts = torch.bincount(query_idx, minlength=num_pos)
         numerator = torch.nn.functional.embedding_bag(
             point_idx,
-            table[:, 1 : 1 + dim].contiguous(),
+            encoded.descriptors,
             torch.cumsum(counts, 0) - counts,
             mode="sum",
             per_sample_weights=weight,
         )
-        numerator = numerator + kappa * self.vacuum_vector(positions_cm.dtype)
-        if self.directional_channels:
-            pair_scalars = weight[:, None] * scalars[:, 1:]
-            numerator = numerator + self._directional(offset, pair_scalars, query_idx, num_pos)
+        numerator = numerator + encoded.vacuum
+        if encoded.directional_matrix is not None:
+            monomials = self._harmonics.monomials(offset)  # (P, T)
+            pair_scalars = weight[:, None] * scalars[:, 1:]  # (P, C)
+            per_pair = (pair_scalars[:, :, None] * monomials[:, None, :]).flatten(1)
+            summed = positions_cm.new_zeros(num_pos, per_pair.shape[1])
+            summed = summed.index_add_(0, query_idx, per_pair)
+            numerator = numerator + summed @ encoded.directional_matrix
         return numerator / total[:, None]
-
-    def _directional(
-        self, offset: Tensor, pair_scalars: Tensor, query_idx: Tensor, num: int
-    ) -> Tensor:
-        """sum_j a_j g_j Y_l(offset_j), mixed to each type-l block: (M, D) (zeros at l = 0)."""
-        sh = self._harmonics(offset)  # (P, sum of 2l+1 over l >= 1), e3nn's convention
-        channels = self.directional_channels
-        per_pair = pair_scalars[:, :, None] * sh[:, None, :]
-        summed = offset.new_zeros(num, channels, sh.shape[1]).index_add_(0, query_idx, per_pair)
-        parts, mix = [], iter(self.mix)
-        for mul, ir in self.irreps_out:
-            if ir.l == 0:
-                parts.append(offset.new_zeros(num, mul))
-                continue
-            block = summed[:, :, ir.l * ir.l - 1 : (ir.l + 1) ** 2 - 1]  # (M, C, 2l+1)
-            mixed = torch.einsum("uc,mci->mui", next(mix).to(offset.dtype), block)
-            parts.append(mixed.reshape(num, mul * ir.dim) / channels**0.5)
-        return torch.cat(parts, dim=-1)

@@ -47,6 +47,7 @@ class PolynomialHarmonics:
             self._by_degree.append((parent, axis))
             previous = combos
         self.lmin = lmin
+        self._cast: dict = {}
         generator = torch.Generator().manual_seed(0)
         sample = torch.randn(256, 3, generator=generator, dtype=torch.float64)
         target = o3.spherical_harmonics(self.irreps, sample, False, normalization="component")
@@ -70,14 +71,21 @@ class PolynomialHarmonics:
         degree = torch.ones_like(x[..., :1])
         kept = [degree] if self.lmin == 0 else []
         for d, (parent, axis) in enumerate(self._by_degree, start=1):
-            degree = degree.index_select(-1, parent.to(x.device)) * x.index_select(
-                -1, axis.to(x.device)
-            )
+            if parent.device != x.device:  # a no-op .to() still costs a dispatch per call
+                parent, axis = parent.to(x.device), axis.to(x.device)
+            degree = degree.index_select(-1, parent) * x.index_select(-1, axis)
             if d >= self.lmin:
                 kept.append(degree)
         return torch.cat(kept, dim=-1)
 
+    @property
+    def coefficients(self) -> Tensor:
+        """(T, irreps.dim) float64: harmonics = monomials(x) @ coefficients."""
+        return self._coefficients
+
     def __call__(self, x: Tensor) -> Tensor:
         """Harmonics (..., irreps.dim) of vectors x (..., 3); equal to e3nn's."""
-        coefficients = self._coefficients.to(dtype=x.dtype, device=x.device)
-        return self.monomials(x) @ coefficients
+        key = (x.dtype, x.device)
+        if key not in self._cast:  # cast once per (dtype, device), not per call
+            self._cast[key] = self._coefficients.to(dtype=x.dtype, device=x.device)
+        return self.monomials(x) @ self._cast[key]

@@ -49,9 +49,11 @@ class WignerD(nn.Module):
         self.lmax = lmax
         self._harmonics = PolynomialHarmonics(2, lmax) if lmax >= 2 else None
         # Plain float64 attributes, not buffers: Module.to(float64) on a float32 buffer
-        # would keep float32 rounding; these are cast per call instead (tiny).
+        # would keep float32 rounding; these are cast on first use per dtype (cached).
         self._dirs = _directions(2 * lmax + 3)
         self._right_inverse = {}
+        self._degrees = range(2, lmax + 1)
+        self._cast: dict = {}
         if lmax >= 2:
             sh = self._harmonics(self._dirs)
             for d, sl in zip(range(2, lmax + 1), self._harmonics.irreps.slices(), strict=True):
@@ -71,15 +73,22 @@ class WignerD(nn.Module):
         if self.lmax >= 1:
             out.append(rotation)
         if self.lmax >= 2:
-            dirs = self._dirs.to(dtype=rotation.dtype, device=rotation.device)
+            dirs, inverses = self._constants(rotation.dtype, rotation.device)
             rotated = dirs @ rotation.transpose(-1, -2)  # (..., n, 3): rows R v_i
             sh = self._harmonics(rotated)
-            for d, sl in zip(
-                range(2, self.lmax + 1), self._harmonics.irreps.slices(), strict=True
-            ):
-                inverse = self._right_inverse[d].to(dtype=rotation.dtype, device=rotation.device)
+            for sl, inverse in zip(self._harmonics.irreps.slices(), inverses, strict=True):
                 out.append(sh[..., sl].transpose(-1, -2) @ inverse)
         return out
+
+    def _constants(self, dtype: torch.dtype, device: torch.device) -> tuple:
+        """The directions and right inverses cast once per (dtype, device), not per call."""
+        key = (dtype, device)
+        if key not in self._cast:
+            self._cast[key] = (
+                self._dirs.to(dtype=dtype, device=device),
+                [self._right_inverse[d].to(dtype=dtype, device=device) for d in self._degrees],
+            )
+        return self._cast[key]
 
 
 def rotate_irreps(irreps: o3.Irreps, wigner: list[Tensor], features: Tensor) -> Tensor:

@@ -4,6 +4,7 @@ from edf_ros.sampling.config import SamplerConfig
 from edf_ros.sampling.sampler import (
     EnergyFn,
     SampleResult,
+    body_gradients,
     merge_poses,
     pose_box,
     quaternion_rate_matrix,
@@ -14,6 +15,7 @@ __all__ = [
     "EnergyFn",
     "SampleResult",
     "SamplerConfig",
+    "body_gradients",
     "merge_poses",
     "pose_box",
     "quaternion_rate_matrix",

@@ -50,6 +50,7 @@ from edf_ros.sampling.config import SamplerConfig
 __all__ = [
     "EnergyFn",
     "SampleResult",
+    "body_gradients",
     "merge_poses",
     "pose_box",
     "quaternion_rate_matrix",
@@ -221,12 +222,25 @@ def _importance_start(
     return candidates[chosen]
 
 
-def _energy_and_grads(energy_fn, q, t):
-    q = q.detach().requires_grad_(True)
-    t = t.detach().requires_grad_(True)
-    energies = energy_fn(transform_from_rt(quaternion_to_matrix(q), t))
-    grad_q, grad_t = torch.autograd.grad(energies.sum(), (q, t))
-    return energies.detach(), grad_q, grad_t
+def body_gradients(energy_fn, poses: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Energies, body-frame rotation gradients and translation gradients of ``poses``.
+
+    The rotation gradient is dE/dw of E(R exp(hat w), t) at w = 0, which equals the
+    quaternion chain rule 1/2 L(q)^T dE/dq; it is read from one gradient G of the pose
+    matrices as the skew part of R^T G, so no quaternion-to-matrix graph is built per
+    step (per-op overhead dominates a 50-chain step).
+
+    Returns:
+        ((B,) energies, (B, 3) dE/dw, (B, 3) dE/dt), all detached.
+    """
+    leaf = poses.detach().requires_grad_(True)
+    energies = energy_fn(leaf)
+    (grad,) = torch.autograd.grad(energies.sum(), leaf)
+    a = poses[:, :3, :3].detach().transpose(-1, -2) @ grad[:, :3, :3]
+    grad_omega = torch.stack(
+        (a[:, 2, 1] - a[:, 1, 2], a[:, 0, 2] - a[:, 2, 0], a[:, 1, 0] - a[:, 0, 1]), dim=-1
+    )
+    return energies.detach(), grad_omega, grad[:, :3, 3]
 
 
 def _clip(step: Tensor, max_norm: float) -> Tensor:
@@ -235,23 +249,22 @@ def _clip(step: Tensor, max_norm: float) -> Tensor:
 
 
 def _langevin(energy_fn, poses, config, generator, box):
-    rotation, t = transform_to_rt(poses)
+    rotation, t = transform_to_rt(poses.detach())
     q = matrix_to_quaternion(rotation)
+    dt_r, dt_t, temp = (
+        config.langevin_rotation_dt,
+        config.langevin_translation_dt,
+        config.temperature,
+    )
     for _ in range(config.langevin_steps):
-        _, grad_q, grad_t = _energy_and_grads(energy_fn, q, t)
-        rate = quaternion_rate_matrix(q)
-        grad_omega = 0.5 * (rate.transpose(-1, -2) @ grad_q[..., None])[..., 0]
-        dt_r, dt_t, temp = (
-            config.langevin_rotation_dt,
-            config.langevin_translation_dt,
-            config.temperature,
-        )
+        rotation = quaternion_to_matrix(q)
+        _, grad_omega, grad_t = body_gradients(energy_fn, transform_from_rt(rotation, t))
         d_omega = -dt_r * grad_omega / temp + (2 * dt_r) ** 0.5 * _randn(t.shape, generator, t)
         d_omega = _clip(d_omega, config.langevin_max_rotation_step_rad)
         body_noise = (2 * dt_t) ** 0.5 * _randn(t.shape, generator, t)
-        world_noise = (quaternion_to_matrix(q) @ body_noise[..., None])[..., 0]
+        world_noise = (rotation @ body_noise[..., None])[..., 0]
         d_t = _clip(-dt_t * grad_t / temp + world_noise, config.langevin_max_translation_step_m)
-        q = q + 0.5 * (rate @ d_omega[..., None])[..., 0]
+        q = q + 0.5 * (quaternion_rate_matrix(q) @ d_omega[..., None])[..., 0]
         q = q / q.norm(dim=-1, keepdim=True)
         t = box.project(t + d_t)
     return transform_from_rt(quaternion_to_matrix(q), t).detach()
@@ -267,7 +280,8 @@ def _refine(energy_fn, poses, config, box):
         [
             {"params": [omega], "lr": config.refine_rotation_lr},
             {"params": [offset], "lr": config.refine_translation_lr},
-        ]
+        ],
+        fused=True,  # one kernel per step instead of a dozen small ops per parameter
     )
 
     def world_translation():

@@ -222,9 +222,7 @@ class _StageRun:
 
     def _model_negatives(self, box, scene_encoding, grasp_encoding, generator, sampler):
         """Final states of short-run chains on the current model (no gradient to it)."""
-        frozen_scene = SceneEncoding(
-            key=dataclasses.replace(scene_encoding.key, table=scene_encoding.key.table.detach())
-        )
+        frozen_scene = SceneEncoding(key=scene_encoding.key.detached())
         frozen_grasp = GraspEncoding(
             grasp_encoding.query_points_cm.detach(),
             grasp_encoding.descriptors.detach(),

@@ -348,6 +348,47 @@ def test_key_field_equivariance_per_type(place_model):
         assert_rel_close(phi_moved[:, sl], rotated[:, sl], 1e-6)
 
 
+def test_key_field_is_its_documented_formula(place_model):
+    """phi(x) = (sum_j a_j h_j(x) + kappa v) / (sum_j a_j + kappa), pair by pair with
+    e3nn's harmonics: the fast path (monomials summed per position, one matrix) is the
+    same function."""
+    model = place_model
+    field = model.key_field
+    scene, *_ = clouds(seed=5)
+    encoded = model.encode_scene_points(*scene).key
+    positions_cm = ball(30, 0.03, torch.Generator().manual_seed(6)) * 100
+    irreps, radius = field.irreps_out, field.radius_cm
+    channels = field.directional_channels
+    kappa = torch.exp(field.log_kappa)
+    weight_of_point, directional = encoded.scalars[:, 0], encoded.scalars[:, 1:]
+    expected = []
+    for x in positions_cm:
+        numerator, total = kappa * field.vacuum_vector(F64), kappa.clone()
+        for j, p in enumerate(encoded.points_cm):
+            offset = (x - p) / radius
+            if offset.norm() >= 1:
+                continue
+            a = (1 - offset.square().sum()) ** 3 * weight_of_point[j]
+            sh = o3.spherical_harmonics(
+                o3.Irreps.spherical_harmonics(3), offset, False, normalization="component"
+            )
+            parts, mix = [], iter(field.mix)
+            for mul, ir in irreps:
+                if ir.l == 0:
+                    parts.append(torch.zeros(mul, dtype=F64))
+                    continue
+                y = sh[ir.l * ir.l : (ir.l + 1) ** 2]  # (2l+1,)
+                mixed = next(mix) @ directional[j][:, None] * y[None, :] / channels**0.5
+                parts.append(mixed.reshape(-1))
+            numerator = numerator + a * (encoded.descriptors[j] + torch.cat(parts))
+            total = total + a
+        expected.append(numerator / total)
+    expected = torch.stack(expected)
+    assert channels > 0 and (expected - field.vacuum_vector(F64)).abs().max() > 1e-3
+    actual = field(encoded, positions_cm)
+    assert torch.allclose(actual, expected, rtol=1e-10, atol=1e-12)
+
+
 def test_key_field_is_vacuum_far_away(place_model):
     model = place_model
     scene, *_ = clouds()

@@ -13,10 +13,12 @@ from edf_ros.geometry import (
     random_rotation,
     random_transform,
     so3_exp,
+    transform_from_rt,
     transform_to_rt,
 )
 from edf_ros.sampling import (
     SamplerConfig,
+    body_gradients,
     merge_poses,
     pose_box,
     quaternion_rate_matrix,
@@ -65,6 +67,31 @@ def test_quaternion_rate_matrix_is_the_body_frame_derivative():
     assert torch.allclose(
         rate.transpose(-1, -2) @ rate, torch.eye(3, dtype=torch.float64).expand(10, 3, 3)
     )
+
+
+def test_body_gradients_are_the_quaternion_chain_rule_and_the_body_derivative(generator):
+    rotation0 = random_rotation(1, generator, torch.float64)[0]
+    translation0 = torch.tensor([0.05, -0.02, 0.1], dtype=torch.float64)
+    energy = concentrated_energy(rotation0, translation0, kappa=30.0, sigma_m=0.05)
+    q = torch.nn.functional.normalize(torch.randn(8, 4, dtype=torch.float64), dim=-1)
+    t = torch.randn(8, 3, dtype=torch.float64) * 0.1
+    poses = transform_from_rt(quaternion_to_matrix(q), t)
+    energies, grad_omega, grad_t = body_gradients(energy, poses)
+    # the appendix's natural gradient: 1/2 L(q)^T dE/dq, through the quaternion
+    q_leaf, t_leaf = q.clone().requires_grad_(True), t.clone().requires_grad_(True)
+    total = energy(transform_from_rt(quaternion_to_matrix(q_leaf), t_leaf)).sum()
+    grad_q, expected_t = torch.autograd.grad(total, (q_leaf, t_leaf))
+    rate = quaternion_rate_matrix(q)
+    expected_omega = 0.5 * (rate.transpose(-1, -2) @ grad_q[..., None])[..., 0]
+    assert torch.allclose(grad_omega, expected_omega, atol=1e-10)
+    assert torch.allclose(grad_t, expected_t, atol=1e-10)
+    assert torch.allclose(energies, energy(poses))
+    # and a finite difference along a body-frame rotation
+    h, axis = 1e-6, torch.tensor([0.3, -0.5, 0.8], dtype=torch.float64)
+    rotation, _ = transform_to_rt(poses)
+    turned = transform_from_rt(rotation @ so3_exp(h * axis.expand(8, 3)), t)
+    difference = (energy(turned) - energy(poses)) / h
+    assert torch.allclose(difference, grad_omega @ axis, atol=1e-4)
 
 
 def test_sampler_concentrates_on_the_minimum(generator):
