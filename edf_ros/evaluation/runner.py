@@ -178,7 +178,12 @@ def run_trials(
             yield _run_in_worker(job)
         return
     context = multiprocessing.get_context("spawn")  # no forked torch/pybullet state
-    with context.Pool(
-        workers, _init_worker, (str(checkpoint_dir), sampler_name, sim_config)
-    ) as pool:
+    pool = context.Pool(workers, _init_worker, (str(checkpoint_dir), sampler_name, sim_config))
+    try:
         yield from pool.imap(_run_in_worker, jobs)
+        # let the workers exit on their own: a terminated worker leaves its semaphores to
+        # the resource tracker, which then warns about leaks at shutdown
+        pool.close()
+        pool.join()
+    finally:
+        pool.terminate()

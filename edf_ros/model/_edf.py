@@ -55,11 +55,13 @@ mean 1, tau the configured temperature. D(R) is a polynomial in R (see
 :mod:`edf_ros.model._wigner`).
 
 Where the cost goes (the trade-off of this design). Per observation: the
-tensor-product encoder on the points (hundreds of ms for 3,000 points) and a
-neighbour grid. Per pose: K posed query points, one grid lookup each, and
-for each (query point, neighbour) pair one gather of the point's row, a
-weight and a few outer products (:mod:`edf_ros.model._field`); plus one
-D(R) per pose. So E for 1,000 poses costs about as much as reading the
+tensor-product encoder on the points (hundreds of ms for 3,000 points), a
+neighbour grid and the field's position-independent constants. Per pose: K
+posed query points, one grid lookup each, and for each (query point,
+neighbour) pair a weight, its share of a weighted descriptor sum (an
+embedding bag) and a few scalar x monomial products, summed per position and
+mapped to the type-l blocks by one matrix (:mod:`edf_ros.model._field`);
+plus one D(R) per pose. So E for 1,000 poses costs about as much as reading the
 features of the ~10 points near each posed query point, and its pose
 gradient about twice that. The price: the field between points is a
 normalised blend of point features plus offset-harmonics terms, not a full
