@@ -51,13 +51,12 @@ class WignerD(nn.Module):
         # Plain float64 attributes, not buffers: Module.to(float64) on a float32 buffer
         # would keep float32 rounding; these are cast on first use per dtype (cached).
         self._dirs = _directions(2 * lmax + 3)
-        self._right_inverse = {}
-        self._degrees = range(2, lmax + 1)
+        self._right_inverses = []  # degrees 2..lmax, (n, 2l+1) each
         self._cast: dict = {}
         if lmax >= 2:
             sh = self._harmonics(self._dirs)
-            for d, sl in zip(range(2, lmax + 1), self._harmonics.irreps.slices(), strict=True):
-                self._right_inverse[d] = torch.linalg.pinv(sh[:, sl].T)  # (n, 2l+1)
+            for sl in self._harmonics.irreps.slices():
+                self._right_inverses.append(torch.linalg.pinv(sh[:, sl].T))
 
     def forward(self, rotation: Tensor) -> list[Tensor]:
         """Matrices for each degree.
@@ -86,7 +85,7 @@ class WignerD(nn.Module):
         if key not in self._cast:
             self._cast[key] = (
                 self._dirs.to(dtype=dtype, device=device),
-                [self._right_inverse[d].to(dtype=dtype, device=device) for d in self._degrees],
+                [inverse.to(dtype=dtype, device=device) for inverse in self._right_inverses],
             )
         return self._cast[key]
 
