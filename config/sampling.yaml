@@ -8,6 +8,13 @@ default: &default
   init_candidates: 1000        # chains start importance-resampled from candidates at points
   init_offset_std_m: 0.02
   matched_starts: true         # the model's candidates: best descriptor matches (see SamplerConfig)
+  # place: the other 1,000 candidates put a query point on a scene point among the 256 best
+  # rotation-free matches, at random rotations (SamplerConfig.matched_anchors): a plate is
+  # flat, so no rotation can be read from its descriptors and the bottle stood upside down.
+  # Place after expert picks, validation seeds 300000-300019, shipped models, against 0:
+  # bottle (`upright`) 9/20 against 5/20, bowl (`full`) 20/20 against 16/20, mug (`full`)
+  # 17/20 against 16/20
+  matched_anchors: 256
   temperature: 1.0
   mh_steps: 20
   mh_rotation_std_rad: 0.3     # 17 deg

@@ -185,6 +185,12 @@ class EDFPolicy:
                 generator,
                 matched=self.sampler.matched_starts,
             )
+        pairs = None
+        if stage == "place" and self.sampler.matched_anchors:
+            with torch.no_grad():
+                pairs = model.matched_pairs(
+                    scene_encoding, grasp_encoding, self.sampler.matched_anchors
+                )
         result = sample_poses(
             energy,
             self.sampler,
@@ -195,6 +201,7 @@ class EDFPolicy:
             start_pool=pool,
             anchor_body_points=grasp_encoding.query_points_m if stage == "place" else None,
             start_energy_fn=start_energy,
+            anchor_pairs=pairs,
         )
         timings.update(result.timings)
         timings["total"] = time.perf_counter() - start

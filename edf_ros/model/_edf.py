@@ -469,20 +469,45 @@ class EDFModel(nn.Module):
         """
         if count <= 0 or scene.num_points == 0 or not self._vector_columns:
             return None
-        heaviest = grasp.heaviest_indices(self.config.aligned_queries)
-        points_cm = scene.key.points_cm
-        phi = self.key_field(scene.key, points_cm)  # the key field at every observed point
-        bound = self.alignment_mismatch_bound(phi, grasp.descriptors[heaviest])  # (N, Q)
-        shortlist = torch.topk(
-            bound.reshape(-1), min(max(4 * count, 256), bound.numel()), largest=False
-        ).indices
-        point_index = shortlist // len(heaviest)
-        query_index = heaviest[shortlist % len(heaviest)]
+        phi = self.key_field(scene.key, scene.key.points_cm)  # at every observed point
+        point_index, query_index = self._best_pairs(phi, grasp, max(4 * count, 256))
         poses, mismatch = self._aligned(
-            phi[point_index], points_cm[point_index], grasp, query_index
+            phi[point_index], scene.key.points_cm[point_index], grasp, query_index
         )
         best = torch.topk(mismatch, min(count, len(mismatch)), largest=False).indices
         return poses[best]
+
+    def matched_pairs(
+        self, scene: SceneEncoding, grasp: GraspEncoding, count: int
+    ) -> tuple[Tensor, Tensor] | None:
+        """The ``count`` (observed point, heavy query point) pairs whose descriptors match best
+        under any rotation (:meth:`alignment_mismatch_bound`), as (count, 3) scene points and
+        (count, 3) query points in the gripper frame, metres.
+
+        Sampling starts that put such a query point on its scene point with a random
+        rotation cover modes whose rotation :meth:`matched_poses` cannot read: on a flat
+        patch (a plate) every type-1 key descriptor vanishes by symmetry (a half turn about
+        an in-plane axis maps the patch onto itself), so the type-1 alignment is arbitrary.
+
+        Returns:
+            The two (min(count, pairs), 3) tensors, or None (no scene points, ``count`` <= 0).
+        """
+        if count <= 0 or scene.num_points == 0:
+            return None
+        phi = self.key_field(scene.key, scene.key.points_cm)
+        point_index, query_index = self._best_pairs(phi, grasp, count)
+        return (
+            scene.key.points_cm[point_index] / CM_PER_M,
+            grasp.query_points_cm[query_index] / CM_PER_M,
+        )
+
+    def _best_pairs(self, phi: Tensor, grasp: GraspEncoding, count: int):
+        """Indices (observed point, query point) of the ``count`` pairs with the lowest
+        rotation-invariant mismatch bound, over the ``aligned_queries`` heaviest queries."""
+        heaviest = grasp.heaviest_indices(self.config.aligned_queries)
+        bound = self.alignment_mismatch_bound(phi, grasp.descriptors[heaviest])  # (N, Q)
+        shortlist = torch.topk(bound.reshape(-1), min(count, bound.numel()), largest=False)
+        return shortlist.indices // len(heaviest), heaviest[shortlist.indices % len(heaviest)]
 
     def alignment_mismatch_bound(self, key: Tensor, query: Tensor) -> Tensor:
         """(N, Q) rotation-invariant lower bound of every (key row, query row) pair's

@@ -39,6 +39,12 @@ class SamplerConfig:
     """Each anchored candidate puts one of the caller's body points (drawn at random), not
     the pose's origin, at its anchor. Place passes the grasp's query points, since the held
     object is what touches the scene; pick passes none, so it always anchors the origin."""
+    matched_anchors: int = 0
+    """Place, with ``init_candidates``: the anchored candidates put a query point on a scene
+    point chosen among the this-many pairs whose descriptors match best under any rotation
+    (EDFModel.matched_pairs), with a Haar rotation, instead of the gripper origin on a
+    random observed point (0). Covers the modes ``matched_starts`` cannot orient: on a flat
+    patch (a plate) the type-1 key descriptors vanish and the aligned rotation is arbitrary."""
     temperature: float = 1.0
     """Target density exp(-E / temperature)."""
     mh_steps: int = 100
@@ -84,6 +90,7 @@ class SamplerConfig:
             "num_chains",
             "init_candidates",
             "start_query_points",
+            "matched_anchors",
             "mh_steps",
             "langevin_steps",
             "refine_steps",

@@ -182,17 +182,20 @@ def _metropolis_hastings(energy_fn, poses, config, generator, box):
 
 
 def _importance_start(
-    energy_fn, config, generator, init_frame, box, anchor_points, pool, body_points
+    energy_fn, config, generator, init_frame, box, anchor_points, pool, body_points, pairs
 ):
     """Chains drawn by importance resampling from candidate starts: the caller's ``pool``
     plus ``init_candidates`` poses with Haar rotations that put a body point (the origin,
-    or one of ``body_points`` drawn at random) at an observed point.
+    or one of ``body_points`` drawn at random) at an observed point, or, with ``pairs``
+    (scene points, body points), body point i on scene point i for i drawn at random.
 
     Rotations and offsets are drawn in ``init_frame`` and the anchors are observed points,
     so the start moves with the scene like the uniform one (left equivariance).
     """
     dtype = box.low.dtype
     candidates = [] if pool is None else [torch.as_tensor(pool, dtype=dtype)]
+    if pairs is not None:
+        anchor_points, body_points = pairs
     if anchor_points is not None and len(anchor_points):
         anchors = torch.as_tensor(anchor_points, dtype=dtype)
         count = config.init_candidates
@@ -206,7 +209,9 @@ def _importance_start(
         position = anchors[index] + offset
         if body_points is not None and len(body_points):
             body = torch.as_tensor(body_points, dtype=dtype)
-            chosen_body = body[torch.randint(len(body), (count,), generator=generator)]
+            if pairs is None:
+                index = torch.randint(len(body), (count,), generator=generator)
+            chosen_body = body[index]
             position = position - (rotation @ chosen_body[..., None])[..., 0]
         candidates.append(transform_from_rt(rotation, position))
     candidates = torch.cat(candidates)
@@ -355,6 +360,7 @@ def sample_poses(
     start_pool: Tensor | None = None,
     anchor_body_points: Tensor | None = None,
     start_energy_fn: EnergyFn | None = None,
+    anchor_pairs: tuple[Tensor, Tensor] | None = None,
 ) -> SampleResult:
     """Sample poses from exp(-E / T) and return distinct modes, best first.
 
@@ -378,13 +384,18 @@ def sample_poses(
         start_energy_fn: the energy that ranks the candidate starts (default
             ``energy_fn``): ranking thousands of candidates is the sampler's largest cost,
             and a cheaper approximation of the same energy picks starts about as well.
+        anchor_pairs: (N, 3) scene points and (N, 3) body points (metres): each anchored
+            start puts body point i on scene point i, i drawn at random, instead of drawing
+            from ``anchor_points`` and ``anchor_body_points`` apart (place: the model's
+            best-matching pairs, :meth:`edf_ros.model.EDFModel.matched_pairs`).
     """
     timings = {}
     start = time.perf_counter()
     box = _Box(translation_low, translation_high, init_frame, dtype)
     has_anchors = anchor_points is not None and len(anchor_points) > 0
     has_pool = start_pool is not None and len(start_pool) > 0
-    if config.init_candidates and (has_anchors or has_pool):
+    has_pairs = anchor_pairs is not None and len(anchor_pairs[0]) > 0
+    if config.init_candidates and (has_anchors or has_pool or has_pairs):
         poses = _importance_start(
             start_energy_fn or energy_fn,
             config,
@@ -394,6 +405,7 @@ def sample_poses(
             anchor_points,
             start_pool if has_pool else None,
             anchor_body_points if config.anchor_query_points else None,
+            anchor_pairs if has_pairs else None,
         )
     else:
         poses = random_transform(

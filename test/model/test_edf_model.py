@@ -241,6 +241,36 @@ def test_matched_poses_move_with_the_scene(name, request):
     assert_rel_close(matched(moved(scene, delta)), delta @ reference, 1e-6)
 
 
+def test_matched_pairs_are_the_lowest_bounds_and_move_with_the_scene(place_fps_model):
+    """``matched_pairs`` returns the (observed point, heavy query point) pairs of lowest
+    rotation-invariant mismatch bound: the scene points move with the scene, the query
+    points (gripper frame) stay."""
+    model = place_fps_model
+    scene, grasp, _, delta = clouds(seed=5)
+    grasp_encoding = model.encode_grasp_points(*grasp)
+    encoded = model.encode_scene_points(*scene)
+    points_m, body_m = model.matched_pairs(encoded, grasp_encoding, 7)
+    assert points_m.shape == body_m.shape == (7, 3)
+    heaviest = grasp_encoding.heaviest_indices(model.config.aligned_queries)
+    phi = model.key_field(encoded.key, encoded.key.points_cm)
+    bound = model.alignment_mismatch_bound(phi, grasp_encoding.descriptors[heaviest])
+    point_of = {tuple(p.tolist()): i for i, p in enumerate(encoded.points_m)}
+    query_of = {tuple(q.tolist()): i for i, q in enumerate(grasp_encoding.query_points_m)}
+    column = {int(q): c for c, q in enumerate(heaviest)}
+    chosen = torch.stack(
+        [
+            bound[point_of[tuple(p.tolist())], column[query_of[tuple(q.tolist())]]]
+            for p, q in zip(points_m, body_m, strict=True)
+        ]
+    )
+    assert chosen.max() <= torch.topk(bound.reshape(-1), 7, largest=False).values.max() + 1e-12
+    moved_points, moved_body = model.matched_pairs(
+        model.encode_scene_points(*moved(scene, delta)), grasp_encoding, 7
+    )
+    assert_rel_close(moved_points, transform_points(delta, points_m), 1e-6)
+    assert_rel_close(moved_body, body_m, 1e-12)
+
+
 def test_matched_shortlist_bound_never_exceeds_a_pairs_aligned_mismatch(place_fps_model):
     """The invariant bound that shortlists pairs for the SVD is a lower bound of every
     pair's mismatch after alignment, so it never ranks a pair out for looking worse than

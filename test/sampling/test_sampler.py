@@ -334,6 +334,33 @@ def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
     assert (origin_to_anchor > 1e-3).float().mean() > 0.9
 
 
+def test_anchor_pairs_put_each_body_point_on_its_own_anchor(generator):
+    """With ``anchor_pairs``, a start puts body point i on scene point i, never on another
+    pair's point, with rotations spread over SO(3) (not one orientation per pair)."""
+    anchors = random_transform(6, (-0.3,) * 3, (0.3,) * 3, generator, torch.float64)[:, :3, 3]
+    body = random_transform(6, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
+    config = SamplerConfig(
+        num_chains=200, init_candidates=200, init_offset_std_m=1e-9,
+        mh_steps=0, langevin_steps=0, refine_steps=0, resample=False,
+    )  # fmt: skip
+    result = sample_poses(
+        lambda poses: torch.zeros(len(poses), dtype=poses.dtype),
+        config,
+        (-1.0,) * 3,
+        (1.0,) * 3,
+        torch.Generator().manual_seed(3),
+        dtype=torch.float64,
+        anchor_pairs=(anchors, body),
+    )
+    rotation, translation = transform_to_rt(result.chain_poses)
+    posed = translation[:, None] + (rotation[:, None] @ body[None, :, :, None])[..., 0]  # (C,6,3)
+    on_own_anchor = (posed - anchors[None]).norm(dim=-1) < 1e-6  # (C, 6)
+    assert (on_own_anchor.sum(1) == 1).all()
+    assert len(set(on_own_anchor.int().argmax(1).tolist())) == 6  # every pair is used
+    approach = rotation[:, :, 2]  # Haar: the approach axes cover the sphere
+    assert approach.mean(0).norm() < 0.2
+
+
 def test_pose_box_grows_by_the_grasp_clouds_reach():
     """Place: a held object 20 cm below the gripper touches the scene only with the gripper
     origin 20 cm above it, so the box grows by the grasp cloud's farthest point."""
