@@ -307,13 +307,11 @@ def test_anchored_start_puts_chains_at_low_energy_points(generator):
     assert near.float().mean() > 0.5
 
 
-def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
-    """With body points (place: the held object's query points), each anchored start puts
-    one of them, not the pose's origin, on an observed point; the origin is elsewhere."""
-    body = torch.tensor([[0.0, 0.0, -0.1], [0.05, 0.0, -0.12]], dtype=torch.float64)
-    anchors = random_transform(50, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
+def _anchored_starts(count: int, seed: int, anchor_query_points=False, **anchors):
+    """The chains' anchored starts alone (flat energy, no MCMC): (rotations, translations)."""
     config = SamplerConfig(
-        num_chains=64, init_candidates=64, init_offset_std_m=1e-9, anchor_query_points=True,
+        num_chains=count, init_candidates=count, init_offset_std_m=1e-9,
+        anchor_query_points=anchor_query_points,
         mh_steps=0, langevin_steps=0, refine_steps=0, resample=False,
     )  # fmt: skip
     result = sample_poses(
@@ -321,12 +319,21 @@ def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
         config,
         (-1.0,) * 3,
         (1.0,) * 3,
-        torch.Generator().manual_seed(2),
+        torch.Generator().manual_seed(seed),
         dtype=torch.float64,
-        anchor_points=anchors,
-        anchor_body_points=body,
+        **anchors,
     )
-    rotation, translation = transform_to_rt(result.chain_poses)
+    return transform_to_rt(result.chain_poses)
+
+
+def test_anchored_starts_put_a_body_point_on_an_anchor(generator):
+    """With body points (place: the held object's query points), each anchored start puts
+    one of them, not the pose's origin, on an observed point; the origin is elsewhere."""
+    body = torch.tensor([[0.0, 0.0, -0.1], [0.05, 0.0, -0.12]], dtype=torch.float64)
+    anchors = random_transform(50, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
+    rotation, translation = _anchored_starts(
+        64, 2, anchor_query_points=True, anchor_points=anchors, anchor_body_points=body
+    )
     posed = translation[:, None] + (rotation[:, None] @ body[None, :, :, None])[..., 0]  # (C,2,3)
     to_anchor = (posed[:, :, None] - anchors[None, None]).norm(dim=-1).amin(dim=(1, 2))
     assert (to_anchor < 1e-6).all()
@@ -339,20 +346,7 @@ def test_anchor_pairs_put_each_body_point_on_its_own_anchor(generator):
     pair's point, with rotations spread over SO(3) (not one orientation per pair)."""
     anchors = random_transform(6, (-0.3,) * 3, (0.3,) * 3, generator, torch.float64)[:, :3, 3]
     body = random_transform(6, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)[:, :3, 3]
-    config = SamplerConfig(
-        num_chains=200, init_candidates=200, init_offset_std_m=1e-9,
-        mh_steps=0, langevin_steps=0, refine_steps=0, resample=False,
-    )  # fmt: skip
-    result = sample_poses(
-        lambda poses: torch.zeros(len(poses), dtype=poses.dtype),
-        config,
-        (-1.0,) * 3,
-        (1.0,) * 3,
-        torch.Generator().manual_seed(3),
-        dtype=torch.float64,
-        anchor_pairs=(anchors, body),
-    )
-    rotation, translation = transform_to_rt(result.chain_poses)
+    rotation, translation = _anchored_starts(200, 3, anchor_pairs=(anchors, body))
     posed = translation[:, None] + (rotation[:, None] @ body[None, :, :, None])[..., 0]  # (C,6,3)
     on_own_anchor = (posed - anchors[None]).norm(dim=-1) < 1e-6  # (C, 6)
     assert (on_own_anchor.sum(1) == 1).all()
