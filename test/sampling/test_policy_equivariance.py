@@ -31,11 +31,11 @@ def small_pick_model() -> EDFModel:
 
 
 @pytest.mark.parametrize(
-    "init_candidates, pooled",
-    [(0, False), (200, False), (200, True)],
-    ids=["uniform-start", "anchored-start", "aligned-pool-and-body-anchors"],
+    "init_candidates, pooled, paired",
+    [(0, False, False), (200, False, False), (200, True, False), (200, False, True)],
+    ids=["uniform-start", "anchored-start", "aligned-pool-and-body-anchors", "matched-pairs"],
 )
-def test_sampled_poses_move_with_the_scene(init_candidates, pooled):
+def test_sampled_poses_move_with_the_scene(init_candidates, pooled, paired):
     model = small_pick_model()
     generator = torch.Generator().manual_seed(0)
     scene = torch.rand(300, 3, generator=generator, dtype=F64) * torch.tensor(
@@ -68,6 +68,9 @@ def test_sampled_poses_move_with_the_scene(init_candidates, pooled):
             with torch.no_grad():
                 extra["start_pool"] = model.start_pool(encoded, grasp, 100, generator)
             extra["anchor_body_points"] = torch.tensor([[0.0, 0.01, -0.05]], dtype=F64)
+        if paired:  # as place starts: query points on their best-matching scene points
+            with torch.no_grad():
+                extra["anchor_pairs"] = model.matched_pairs(encoded, grasp, 20)
         return sample_poses(
             energy,
             config,
