@@ -5,7 +5,8 @@ Three stages, all chains batched:
 0. the start: Haar-uniform rotations and uniform translations (the paper), or,
    with ``init_candidates > 0``, chains importance-resampled from candidate
    poses scored in one batch: the caller's pool (the model's
-   descriptor-aligned poses) and poses anchored at observed points. Narrow
+   descriptor-aligned poses) and poses anchored at observed points (or at the
+   model's best-matching pairs of observed point and query point). Narrow
    grasp modes are rarely hit by random rotations; measured on one mug pick
    model, 10 held-out trials each: upright 7/10 picks from anchored
    random-rotation starts alone, 10/10 with the aligned pool added; `full`
