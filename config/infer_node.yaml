@@ -8,7 +8,7 @@ infer_node:
     num_samples: 10           # poses returned when a request asks for 0
     continuous: false         # true: sample on every processed scene/grasp cloud, publish targets
     max_pending: 4            # requests queued behind the running one; more get 'busy'
-    torch_threads: 0
+    torch_threads: 0          # 0: one per available core, less one (see InferenceConfig)
     reach_min: [-0.5, -0.5, -0.01]   # the robot's reachable box for the gripper origin
     reach_max: [0.5, 0.5, 0.9]       # (the mock robot's); [] and [] for no limit
     perception:               # how clouds sent inside service requests are processed

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import torch
 from edf_ros.paths import models_dir
 from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 
-__all__ = ["InferenceConfig", "load_policy"]
+__all__ = ["InferenceConfig", "default_torch_threads", "load_policy"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,11 @@ class InferenceConfig:
     max_pending: int = 4
     """Requests allowed to wait while one runs; more are answered 'busy'."""
     torch_threads: int = 0
-    """torch intra-op threads (0: torch's default, one per core)."""
+    """torch intra-op threads; 0: one per core this process may run on, less one (at least
+    one). The node shares the machine with its DDS threads and the other nodes, and a torch
+    thread that loses its core stalls the others at every parallel step: on a 2-core
+    machine, with the benchmark's client on the same cores, 2 threads took pick 1.03-1.16 s
+    and place 1.36-1.62 s per call, 1 thread 0.77-1.01 s and 1.09-1.20 s."""
     reach_min: tuple[float, ...] = ()
     """Lower corner of the box the robot can reach with the gripper origin (planning
     frame, metres); poses are sampled only inside it. Empty: no limit."""
@@ -49,14 +54,18 @@ class InferenceConfig:
             raise ValueError("num_samples must be >= 1; max_pending, torch_threads >= 0")
 
 
+def default_torch_threads() -> int:
+    """One torch thread per core this process may run on, less one, and at least one."""
+    return max(1, len(os.sched_getaffinity(0)) - 1)
+
+
 def load_policy(config: InferenceConfig) -> EDFPolicy:
     """The policy named by ``config``.
 
     Raises:
         PolicyError: missing or corrupt checkpoint (path and reason), bad schedule.
     """
-    if config.torch_threads:
-        torch.set_num_threads(config.torch_threads)
+    torch.set_num_threads(config.torch_threads or default_torch_threads())
     directory = (
         Path(config.checkpoint_dir) if config.checkpoint_dir else models_dir() / config.task
     )
