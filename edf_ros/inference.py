@@ -38,7 +38,7 @@ class InferenceConfig:
     one). The node shares the machine with its DDS threads and the other nodes, and a torch
     thread that loses its core stalls the others at every parallel step: on a 2-core
     machine, with the benchmark's client on the same cores, 2 threads took pick 1.03-1.16 s
-    and place 1.36-1.62 s per call, 1 thread 0.77-1.01 s and 1.09-1.20 s."""
+    and place 1.36-1.62 s per call, 1 thread 0.77-1.15 s and 1.09-1.22 s."""
     reach_min: tuple[float, ...] = ()
     """Lower corner of the box the robot can reach with the gripper origin (planning
     frame, metres); poses are sampled only inside it. Empty: no limit."""
