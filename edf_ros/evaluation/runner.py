@@ -144,6 +144,17 @@ def _init_worker(checkpoint_dir, sampler_name, sim_config):
     _WORKER["sim_config"] = sim_config
 
 
+def _check_loadable(checkpoint_dir, sampler_name) -> None:
+    """Raise PolicyError if the workers could not load the policy."""
+    from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
+
+    try:
+        sampler = load_sampler_config(sampler_name)
+    except (KeyError, ValueError) as error:
+        raise PolicyError(f"sampling schedule {sampler_name!r}: {error}") from error
+    EDFPolicy.from_checkpoint_dir(checkpoint_dir, sampler)
+
+
 def _run_in_worker(job):
     task, scenario, seed, image_path = job
     return run_trial(_WORKER["policy"], task, scenario, seed, _WORKER["sim_config"], image_path)
@@ -160,7 +171,13 @@ def run_trials(
     image_dir=None,
     num_images: int = 4,
 ) -> Iterator[TrialResult]:
-    """Yield trial results as they finish (in seed order), from ``workers`` processes."""
+    """Yield trial results as they finish (in seed order), from ``workers`` processes.
+
+    Raises:
+        PolicyError: the checkpoints or the schedule cannot be loaded. Checked here before
+            any worker starts: a pool whose workers fail in their initializer replaces them
+            forever instead of reporting it.
+    """
     jobs = [
         (
             task,
@@ -177,6 +194,7 @@ def run_trials(
         for job in jobs:
             yield _run_in_worker(job)
         return
+    _check_loadable(checkpoint_dir, sampler_name)
     context = multiprocessing.get_context("spawn")  # no forked torch/pybullet state
     pool = context.Pool(workers, _init_worker, (str(checkpoint_dir), sampler_name, sim_config))
     try:

@@ -1,6 +1,8 @@
 """The evaluation runner and its report, with stand-in policies (no trained model needed)."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -141,3 +143,20 @@ def test_tables_print_ours_beside_the_papers_and_say_what_was_not_run(tmp_path):
     assert "0.50 [" in full_row and "n = 2" in full_row and "0.95" in full_row  # ours, paper
     assert "not run" in full_row  # bowl and bottle were not evaluated
     assert "0.40 s / 0.60 s" in text and (tmp_path / "tables.md").exists()
+
+
+def test_eval_with_an_unloadable_checkpoint_fails_fast_with_the_reason(tmp_path):
+    """Trial workers that cannot load the policy would be respawned by the pool forever;
+    ``edf eval`` must instead stop at once and say which file is bad."""
+    checkpoint = tmp_path / "broken"
+    checkpoint.mkdir()
+    (checkpoint / "place.pt").write_bytes(b"junk")
+    command = [
+        sys.executable, "-m", "edf_ros.cli", "eval", "--task", "mug", "--checkpoint",
+        str(checkpoint), "--scenario", "upright", "--trials", "2", "--workers", "2",
+        "--out", str(tmp_path / "report"),
+    ]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1
+    assert "cannot load" in done.stderr and "place.pt" in done.stderr
+    assert not (tmp_path / "report" / "report.json").exists()

@@ -576,6 +576,10 @@ def test_checkpoint_refuses_corrupt_files(tmp_path, pick_model):
     (tmp_path / "truncated.pt").write_bytes(path.read_bytes()[:1000])
     with pytest.raises(CheckpointError, match="not a readable checkpoint"):
         load_checkpoint(tmp_path / "truncated.pt")
+    for name, content in (("tiny.pt", b"junk"), ("empty.pt", b""), ("text.pt", b"not a model")):
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+            load_checkpoint(tmp_path / name)
     payload["format_version"] = 99
     torch.save(payload, tmp_path / "future.pt")
     with pytest.raises(CheckpointError, match="format version 99"):
