@@ -15,6 +15,7 @@ def test_default_torch_threads_leave_a_core_to_the_rest(monkeypatch, cores, thre
 
 def test_load_policy_sets_the_thread_count_and_reports_a_missing_checkpoint(tmp_path):
     previous = torch.get_num_threads()
+    torch.set_num_threads(2)  # so that setting 1 is seen
     try:
         with pytest.raises(PolicyError, match="does not exist"):
             load_policy(InferenceConfig(checkpoint_dir=str(tmp_path / "absent"), torch_threads=1))

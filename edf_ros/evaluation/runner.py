@@ -133,29 +133,28 @@ _WORKER = {}
 
 
 def _init_worker(checkpoint_dir, sampler_name, sim_config):
+    """Load the worker's policy. A failure is kept and raised by the first trial, so the
+    pool reports it to the caller: an initializer that raises gets its worker replaced,
+    forever."""
     import torch
 
-    from edf_ros.policy import EDFPolicy, load_sampler_config
-
-    torch.set_num_threads(1)
-    _WORKER["policy"] = EDFPolicy.from_checkpoint_dir(
-        checkpoint_dir, load_sampler_config(sampler_name)
-    )
-    _WORKER["sim_config"] = sim_config
-
-
-def _check_loadable(checkpoint_dir, sampler_name) -> None:
-    """Raise PolicyError if the workers could not load the policy."""
     from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 
+    torch.set_num_threads(1)
+    _WORKER.clear()  # in-process runs reuse this module's state
+    _WORKER["sim_config"] = sim_config
     try:
         sampler = load_sampler_config(sampler_name)
-    except (KeyError, ValueError) as error:
-        raise PolicyError(f"sampling schedule {sampler_name!r}: {error}") from error
-    EDFPolicy.from_checkpoint_dir(checkpoint_dir, sampler)
+        _WORKER["policy"] = EDFPolicy.from_checkpoint_dir(checkpoint_dir, sampler)
+    except PolicyError as error:
+        _WORKER["error"] = error
+    except ValueError as error:  # the schedule's config
+        _WORKER["error"] = PolicyError(f"sampling schedule {sampler_name!r}: {error}")
 
 
 def _run_in_worker(job):
+    if "error" in _WORKER:
+        raise _WORKER["error"]
     task, scenario, seed, image_path = job
     return run_trial(_WORKER["policy"], task, scenario, seed, _WORKER["sim_config"], image_path)
 
@@ -174,9 +173,7 @@ def run_trials(
     """Yield trial results as they finish (in seed order), from ``workers`` processes.
 
     Raises:
-        PolicyError: the checkpoints or the schedule cannot be loaded. Checked here before
-            any worker starts: a pool whose workers fail in their initializer replaces them
-            forever instead of reporting it.
+        PolicyError: the checkpoints or the schedule cannot be loaded (at the first result).
     """
     jobs = [
         (
@@ -194,7 +191,6 @@ def run_trials(
         for job in jobs:
             yield _run_in_worker(job)
         return
-    _check_loadable(checkpoint_dir, sampler_name)
     context = multiprocessing.get_context("spawn")  # no forked torch/pybullet state
     pool = context.Pool(workers, _init_worker, (str(checkpoint_dir), sampler_name, sim_config))
     try:
