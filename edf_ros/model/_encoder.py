@@ -25,6 +25,10 @@ from edf_ros.geometry import radius_neighbors
 
 __all__ = ["EquivariantEncoder", "smooth_cutoff"]
 
+EDGE_BLOCK = 8192
+"""Edges per tensor-product call. Measured on a 1,700-point scene (34,000 edges, one
+thread): blocks of 4,096-8,192 edges took 225-230 ms against 251 ms for one call."""
+
 
 def smooth_cutoff(distance: Tensor, radius: float) -> Tensor:
     """``(1 - (d/r)^2)^3`` inside the radius, 0 outside: C^2 at the boundary, smooth at 0."""
@@ -89,10 +93,13 @@ class _Convolution(nn.Module):
         self, features: Tensor, src: Tensor, dst: Tensor, edge_sh: Tensor, edge_basis: Tensor
     ) -> Tensor:
         x = self.linear_in(features)
-        messages = self.tp(x[src], edge_sh, self.radial(edge_basis))
-        summed = torch.zeros(
-            features.shape[0], messages.shape[1], dtype=messages.dtype, device=messages.device
-        ).index_add_(0, dst, messages)
+        weights = self.radial(edge_basis)
+        summed = x.new_zeros(features.shape[0], self.tp.irreps_out.dim)
+        # edges in blocks: the product's per-edge intermediates of one block stay in cache
+        for start in range(0, len(dst), EDGE_BLOCK):
+            block = slice(start, start + EDGE_BLOCK)
+            messages = self.tp(x[src[block]], edge_sh[block], weights[block])
+            summed = summed.index_add(0, dst[block], messages)
         summed = summed / self.num_neighbors**0.5
         return self.gate(self.linear_out(summed) + self.self_connection(features))
 

@@ -31,6 +31,7 @@ from edf_ros.model import (
     EDFConfig,
     EDFModel,
     WignerD,
+    _encoder,
     load_checkpoint,
     load_model_config,
     rotate_irreps,
@@ -185,6 +186,21 @@ def test_encoder_is_rotation_equivariant(place_model):
         irreps_out=[encoder.irreps_out],
         tolerance=1e-5,  # e3nn's D_from_matrix (Euler angles) is itself only ~1e-7 accurate
     )
+
+
+def test_encoder_edge_blocks_give_the_one_call_result(place_model, monkeypatch):
+    encoder = place_model.scene_encoder
+    g = torch.Generator().manual_seed(3)
+    points = ball(60, 3.0, g).requires_grad_(True)
+    features = torch.rand(60, 4, generator=g, dtype=F64)
+    monkeypatch.setattr(_encoder, "EDGE_BLOCK", 10**9)
+    whole = encoder(points, features)
+    (grad_whole,) = torch.autograd.grad(whole.square().sum(), points)
+    monkeypatch.setattr(_encoder, "EDGE_BLOCK", 7)  # many blocks, the last one partial
+    blocked = encoder(points, features)
+    (grad_blocked,) = torch.autograd.grad(blocked.square().sum(), points)
+    assert torch.allclose(blocked, whole, rtol=1e-12, atol=1e-14)
+    assert torch.allclose(grad_blocked, grad_whole, rtol=1e-12, atol=1e-14)
 
 
 # ---------------------------------------------------------------- equivariance
