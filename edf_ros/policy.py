@@ -116,6 +116,37 @@ class EDFPolicy:
             raise PolicyError(f"{directory} holds neither pick.pt nor place.pt")
         return cls(models, sampler or load_sampler_config(), reach_box=reach_box)
 
+    def _model_for(self, stage: str, scene: PointCloud, grasp: PointCloud | None):
+        if stage not in STAGES:
+            raise PolicyError(f"unknown task '{stage}'; expected one of {STAGES}")
+        if stage not in self.models:
+            raise PolicyError(f"no {stage} model loaded")
+        if scene.is_empty:
+            raise PolicyError("the scene cloud is empty")
+        if stage == "place" and (grasp is None or grasp.is_empty):
+            raise PolicyError("place needs a non-empty grasp cloud")
+        return self.models[stage]
+
+    def score(
+        self, stage: str, scene: PointCloud, grasp: PointCloud | None, poses: np.ndarray
+    ) -> np.ndarray:
+        """The model's energies of given gripper poses ``(B, 4, 4)`` (planning frame,
+        metres): its verdict on poses from elsewhere (a demonstration, a planner), on the
+        same scale as the energies :meth:`infer` returns. Lower is better.
+
+        Raises:
+            PolicyError: as :meth:`infer`, or poses not of shape (B, 4, 4).
+        """
+        model = self._model_for(stage, scene, grasp)
+        poses = np.asarray(poses, dtype=np.float64)
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise PolicyError(f"poses must have shape (B, 4, 4), got {poses.shape}")
+        with torch.no_grad():
+            scene_encoding = model.encode_scene(scene)
+            grasp_encoding = model.encode_grasp(grasp if stage == "place" else None)
+            energies = model.energy(torch.as_tensor(poses), scene_encoding, grasp_encoding)
+        return energies.double().numpy()
+
     def infer(
         self,
         stage: str,
@@ -138,15 +169,7 @@ class EDFPolicy:
         Raises:
             PolicyError: unknown stage, missing model, empty cloud.
         """
-        if stage not in STAGES:
-            raise PolicyError(f"unknown task '{stage}'; expected one of {STAGES}")
-        if stage not in self.models:
-            raise PolicyError(f"no {stage} model loaded")
-        if scene.is_empty:
-            raise PolicyError("the scene cloud is empty")
-        if stage == "place" and (grasp is None or grasp.is_empty):
-            raise PolicyError("place needs a non-empty grasp cloud")
-        model = self.models[stage]
+        model = self._model_for(stage, scene, grasp)
         timings = {}
         start = time.perf_counter()
         with torch.no_grad():

@@ -5,6 +5,11 @@ evaluates one cell. ``edf eval --table --out reports/`` evaluates every cell of
 the paper's Tables II-IV whose models exist (``models/<task>``,
 ``models/<task>_type0``, ``models/mug_<mode>``), reusing reports already in
 ``--out``, and writes ``tables.md`` with the paper's figures beside ours.
+
+For diagnosis (not the paper's protocol): ``--pick expert`` lets the scripted
+demonstrator pick, so the place rate measures the place model alone; ``--diagnose``
+scores the demonstrator's pose with the model in every stage the model ran and counts
+failures lost by the sampler (the demonstrator's pose scored lower) and by the model.
 """
 
 from __future__ import annotations
@@ -38,12 +43,25 @@ def parse_args(argv):
     parser.add_argument("--workers", type=int, default=2, help="trial processes (cores)")
     parser.add_argument("--sampler", default="default", help="section of config/sampling.yaml")
     parser.add_argument("--images", type=int, default=4, help="trials to save a picture of")
+    parser.add_argument(
+        "--pick",
+        default="model",
+        choices=("model", "expert"),
+        help="who picks: the policy, or the scripted demonstrator (isolates the place model)",
+    )
+    parser.add_argument(
+        "--diagnose",
+        action="store_true",
+        help="also score the demonstrator's pose per stage: sampler or model lost a failure",
+    )
     parser.add_argument("--out", required=True, type=Path, help="report folder")
     args = parser.parse_args(argv)
     if not args.table and (args.task is None or args.checkpoint is None):
         parser.error("--task and --checkpoint are required (or use --table)")
     if args.trials < 1:
         parser.error("--trials must be >= 1")
+    if args.table and args.pick != "model":
+        parser.error("--table evaluates the paper's protocol: the policy picks (no --pick)")
     return args
 
 
@@ -56,6 +74,7 @@ def evaluate(args, task: str, checkpoint: Path, scenario: str, out: Path) -> dic
         "scenario": scenario,
         "checkpoint": str(checkpoint),
         "sampler": args.sampler,
+        "pick": args.pick,
         "seeds": seeds,
         "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
@@ -69,6 +88,8 @@ def evaluate(args, task: str, checkpoint: Path, scenario: str, out: Path) -> dic
         args.sampler,
         image_dir=str(out),
         num_images=args.images,
+        expert_pick=args.pick == "expert",
+        diagnose=args.diagnose,
     )
     results = []
     bar = tqdm(trials, total=len(seeds), desc=f"eval {task}/{scenario}", unit="trial")

@@ -52,12 +52,38 @@ def group_reasons(reasons: dict[str, int]) -> list[tuple[str, int]]:
     return sorted(rows, key=lambda row: -row[1])
 
 
+def diagnose_failures(results: list[TrialResult], stage: str) -> dict | None:
+    """Who lost each failed ``stage``, from the energies ``diagnose`` records.
+
+    Returns None when no trial recorded them; else counts of failures where the
+    demonstrator's pose scored lower than the executed one (``sampler``: a better pose by
+    the model's own measure was not found), scored no lower (``model``: the model prefers
+    its failing choice), or did not exist (``no_expert``).
+    """
+    ran = [r for r in results if getattr(r, f"{stage}_energy") is not None]
+    if not ran:
+        return None
+    failed = [r for r in ran if not getattr(r, f"{stage}_success")]
+    expert = [r for r in failed if getattr(r, f"{stage}_expert_energy") is not None]
+    sampler = sum(
+        getattr(r, f"{stage}_expert_energy") < getattr(r, f"{stage}_energy") for r in expert
+    )
+    return {
+        "failures": len(failed),
+        "sampler": sampler,
+        "model": len(expert) - sampler,
+        "no_expert": len(failed) - len(expert),
+    }
+
+
 def summarize(results: list[TrialResult]) -> dict:
-    """Pick, place (given a successful pick) and total success, median times, failure reasons."""
+    """Pick, place (given a successful pick) and total success, median times, failure
+    reasons, and the ``diagnose`` counts where recorded."""
     picks = sum(r.pick_success for r in results)
     reasons = Counter(
         r.pick_reason if not r.pick_success else r.place_reason for r in results if not r.success
     )
+    diagnosis = {stage: diagnose_failures(results, stage) for stage in ("pick", "place")}
     return {
         "pick": _rate(picks, len(results)),
         "place": _rate(sum(r.place_success for r in results), picks),
@@ -65,12 +91,33 @@ def summarize(results: list[TrialResult]) -> dict:
         "median_pick_time_s": _median([r.pick_time_s for r in results]),
         "median_place_time_s": _median([r.place_time_s for r in results]),
         "failure_reasons": dict(reasons.most_common()),
+        "pick_by": sorted({r.pick_by for r in results}),
+        "diagnosis": {stage: d for stage, d in diagnosis.items() if d is not None},
     }
 
 
 def _cell(rate: dict) -> str:
     low, high = rate["ci95"]
     return f"{rate['rate']:.2f} [{low:.2f}, {high:.2f}] ({rate['successes']}/{rate['trials']})"
+
+
+def _diagnosis_lines(summary: dict) -> list[str]:
+    if not summary["diagnosis"]:
+        return []
+    lines = [
+        "",
+        "Who lost the failures, by the model's own energies (lower is better) of the pose it "
+        "executed and of the scripted demonstrator's pose for the same scene:",
+        "",
+        "| stage | failures | demonstrator's pose lower: the sampler missed it "
+        "| not lower: the model prefers its choice | no demonstrator pose |",
+        "|---|---|---|---|---|",
+    ]
+    for stage, d in summary["diagnosis"].items():
+        lines.append(
+            f"| {stage} | {d['failures']} | {d['sampler']} | {d['model']} | {d['no_expert']} |"
+        )
+    return lines
 
 
 def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dict:
@@ -90,7 +137,8 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
         "",
         "| stage | success [95% CI] |",
         "|---|---|",
-        f"| pick | {_cell(summary['pick'])} |",
+        f"| pick{' (expert)' if summary['pick_by'] == ['expert'] else ''} | "
+        f"{_cell(summary['pick'])} |",
         f"| place (given pick) | {_cell(summary['place'])} |",
         f"| **total** | **{_cell(summary['total'])}** |",
         "",
@@ -102,6 +150,7 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
             f"| {reason} | {count} |"
             for reason, count in group_reasons(summary["failure_reasons"])
         ],
+        *_diagnosis_lines(summary),
         "",
         *[f"![trial]({p.name})" for p in sorted(out_dir.glob("trial_*.png"))],
     ]

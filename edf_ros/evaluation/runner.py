@@ -5,6 +5,13 @@ the policy, execute the best one the planner accepts (valid, reachable,
 collision-free pre-grasp); observe the grasp cloud actually held and the scene, sample
 a place, execute it. Trials run in worker processes (one pybullet client and
 one single-threaded torch each), so both cores are used.
+
+Two options serve diagnosis rather than the paper's tables. ``expert_pick``: the
+scripted demonstrator picks, so the place rate measures the place model alone.
+``diagnose``: each stage the model ran also records the model's energy of the pose
+it executed and of the demonstrator's pose for that scene; a failure where the
+demonstrator's pose scores lower was lost by the sampler, one where it does not was
+lost by the model.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["TrialResult", "run_trial", "run_trials"]
+__all__ = ["StageOutcome", "TrialResult", "first_feasible", "run_trial", "run_trials"]
 
 
 @dataclass
@@ -32,6 +39,14 @@ class TrialResult:
     place_time_s: float
     pick_pose: list
     place_pose: list
+    pick_by: str = "model"
+    """'model', or 'expert' (the scripted demonstrator picked)."""
+    pick_energy: float | None = None
+    """``diagnose``: the model's energy of the executed pose (None: not recorded)."""
+    pick_expert_energy: float | None = None
+    """``diagnose``: the model's energy of the demonstrator's pose (None: none feasible)."""
+    place_energy: float | None = None
+    place_expert_energy: float | None = None
 
     @property
     def success(self) -> bool:
@@ -41,73 +56,124 @@ class TrialResult:
         return {**asdict(self), "success": self.success}
 
 
-def run_trial(policy, task: str, scenario: str, seed: int, sim_config=None, image_path=None):
-    """Run one trial; never raises for a policy or execution failure (it is recorded)."""
+@dataclass
+class StageOutcome:
+    """One stage of a trial, as :func:`run_trial` records it."""
+
+    success: bool
+    reason: str
+    time_s: float = float("nan")
+    pose: np.ndarray | None = None
+    energy: float | None = None
+    expert_energy: float | None = None
+
+
+def run_trial(
+    policy,
+    task: str,
+    scenario: str,
+    seed: int,
+    sim_config=None,
+    image_path=None,
+    expert_pick: bool = False,
+    diagnose: bool = False,
+) -> TrialResult:
+    """Run one trial; never raises for a policy or execution failure (it is recorded).
+
+    Args:
+        expert_pick: the scripted demonstrator picks (its grasp for this scene), not the
+            policy.
+        diagnose: record the model's energies of the executed and the demonstrator's
+            poses for each stage the policy ran.
+    """
     from edf_ros.sim import Episode
 
     with Episode(task, scenario, seed, sim_config) as episode:
-        pick_success, pick_reason, pick_time, pick_pose = _stage(
-            policy, episode, "pick", None, seed + 1
-        )
-        place_success, place_reason, place_time, place_pose = (
-            False,
-            "pick failed",
-            float("nan"),
-            None,
-        )
-        if pick_success:
-            place_success, place_reason, place_time, place_pose = _stage(
-                policy, episode, "place", episode.observe_grasp(), seed + 2
-            )
+        if expert_pick:
+            pick = _expert_pick(episode, seed)
+        else:
+            pick = _stage(policy, episode, "pick", None, seed + 1, diagnose)
+        place = StageOutcome(False, "pick failed")
+        if pick.success:
+            place = _stage(policy, episode, "place", episode.observe_grasp(), seed + 2, diagnose)
         if image_path is not None:
             save_trial_image(
                 episode,
                 image_path,
                 f"{task}/{scenario} seed {seed}: "
-                f"pick {'ok' if pick_success else 'FAIL'}, "
-                f"place {'ok' if place_success else 'FAIL'}",
+                f"pick {'ok' if pick.success else 'FAIL'}, "
+                f"place {'ok' if place.success else 'FAIL'}",
             )
     return TrialResult(
         seed,
-        bool(pick_success),
-        pick_reason,
-        bool(place_success),
-        place_reason,
-        pick_time,
-        place_time,
-        None if pick_pose is None else np.asarray(pick_pose).tolist(),
-        None if place_pose is None else np.asarray(place_pose).tolist(),
+        bool(pick.success),
+        pick.reason,
+        bool(place.success),
+        place.reason,
+        pick.time_s,
+        place.time_s,
+        None if pick.pose is None else np.asarray(pick.pose).tolist(),
+        None if place.pose is None else np.asarray(place.pose).tolist(),
+        "expert" if expert_pick else "model",
+        pick.energy,
+        pick.expert_energy,
+        place.energy,
+        place.expert_energy,
     )
 
 
-def _stage(policy, episode, stage: str, grasp, seed: int):
-    """Sample ranked poses for ``stage``, execute the best feasible one.
+def _expert_pose(episode, stage: str, seed: int):
+    """The scripted demonstrator's pose for this stage now, or None (none feasible)."""
+    if stage == "pick":
+        return episode.expert_pick_pose(rng=np.random.default_rng(seed))
+    return episode.expert_place_pose()
 
-    Returns (success, reason, inference seconds, executed pose or None).
-    """
+
+def _expert_pick(episode, seed: int) -> StageOutcome:
+    pose = _expert_pose(episode, "pick", seed)
+    if pose is None:
+        return StageOutcome(False, "expert: no feasible grasp of the target")
+    result = episode.execute_pick(pose)
+    return StageOutcome(result.success, result.reason, pose=pose)
+
+
+def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> StageOutcome:
+    """Sample ranked poses for ``stage``, execute the best feasible one."""
     from edf_ros.policy import PolicyError
 
+    scene = episode.observe_scene()
     try:
         reach = (episode.config.execution.reach_min, episode.config.execution.reach_max)
-        candidates = policy.infer(
-            stage, episode.observe_scene(), grasp, seed=seed, reach_box=reach
-        )
+        candidates = policy.infer(stage, scene, grasp, seed=seed, reach_box=reach)
     except PolicyError as error:
-        return False, f"policy: {error}", float("nan"), None
+        return StageOutcome(False, f"policy: {error}")
     precheck = episode.pick_precheck if stage == "pick" else episode.place_precheck
-    pose = first_feasible(candidates.poses, precheck)
+    index = first_feasible_index(candidates.poses, precheck)
+    pose = candidates.poses[index]
+    outcome = StageOutcome(False, "", candidates.timings["total"], pose)
+    if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
+        outcome.energy = float(candidates.energies[index])
+        expert = _expert_pose(episode, stage, seed)
+        if expert is not None:
+            outcome.expert_energy = float(policy.score(stage, scene, grasp, expert[None])[0])
     execute = episode.execute_pick if stage == "pick" else episode.execute_place
     result = execute(pose)
-    return result.success, result.reason, candidates.timings["total"], pose
+    outcome.success, outcome.reason = result.success, result.reason
+    return outcome
+
+
+def first_feasible_index(poses: np.ndarray, precheck) -> int:
+    """Index of the best-ranked pose the robot's planner accepts (``precheck`` returns ''),
+    as in the paper ("the lowest-energy feasible pose"); 0 if none is accepted."""
+    for index, pose in enumerate(poses):
+        if not precheck(pose):
+            return index
+    return 0
 
 
 def first_feasible(poses: np.ndarray, precheck) -> np.ndarray:
-    """The best-ranked pose the robot's planner accepts (``precheck`` returns ''), as in the
-    paper ("the lowest-energy feasible pose"); the best pose if none is accepted."""
-    for pose in poses:
-        if not precheck(pose):
-            return pose
-    return poses[0]
+    """The pose at :func:`first_feasible_index`."""
+    return poses[first_feasible_index(poses, precheck)]
 
 
 def save_trial_image(episode, path, title: str) -> None:
@@ -155,8 +221,17 @@ def _init_worker(checkpoint_dir, sampler_name, sim_config):
 def _run_in_worker(job):
     if "error" in _WORKER:
         raise _WORKER["error"]
-    task, scenario, seed, image_path = job
-    return run_trial(_WORKER["policy"], task, scenario, seed, _WORKER["sim_config"], image_path)
+    task, scenario, seed, image_path, expert_pick, diagnose = job
+    return run_trial(
+        _WORKER["policy"],
+        task,
+        scenario,
+        seed,
+        _WORKER["sim_config"],
+        image_path,
+        expert_pick,
+        diagnose,
+    )
 
 
 def run_trials(
@@ -169,8 +244,11 @@ def run_trials(
     sim_config=None,
     image_dir=None,
     num_images: int = 4,
+    expert_pick: bool = False,
+    diagnose: bool = False,
 ) -> Iterator[TrialResult]:
-    """Yield trial results as they finish (in seed order), from ``workers`` processes.
+    """Yield trial results as they finish (in seed order), from ``workers`` processes
+    (``expert_pick`` and ``diagnose`` as in :func:`run_trial`).
 
     Raises:
         PolicyError: the checkpoints or the schedule cannot be loaded (at the first result).
@@ -183,6 +261,8 @@ def run_trials(
             None
             if image_dir is None or i >= num_images
             else os.path.join(image_dir, f"trial_{seed}.png"),
+            expert_pick,
+            diagnose,
         )
         for i, seed in enumerate(seeds)
     ]

@@ -26,6 +26,19 @@ class FixedPosePolicy:
         )
 
 
+class ScoringPolicy(FixedPosePolicy):
+    """A fixed pose at energy 0; every other pose it is asked about scores ``expert``."""
+
+    def __init__(self, pose, expert):
+        super().__init__(pose)
+        self.expert = expert
+        self.scored = []
+
+    def score(self, stage, scene, grasp, poses):
+        self.scored.append((stage, poses.shape))
+        return np.full(len(poses), self.expert)
+
+
 class RefusingPolicy:
     def infer(self, *args, **kwargs):
         raise PolicyError("no pick model loaded")
@@ -52,6 +65,51 @@ def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
     assert (tmp_path / "trial.png").exists()
     refused = run_trial(RefusingPolicy(), "mug", "upright", seed=3)
     assert refused.pick_reason == "policy: no pick model loaded"
+
+
+@pytest.mark.slow
+def test_expert_pick_isolates_the_place_and_diagnose_scores_the_demonstrators_pose(tmp_path):
+    far_away = np.eye(4)
+    far_away[:3, 3] = [5.0, 5.0, 5.0]
+    policy = ScoringPolicy(far_away, expert=-1.0)
+    result = run_trial(policy, "mug", "upright", seed=3, expert_pick=True, diagnose=True)
+    assert result.pick_by == "expert" and result.pick_success and result.pick_energy is None
+    assert [c[0] for c in policy.calls] == ["place"] and policy.calls[0][2] > 100
+    assert not result.place_success and result.place_reason
+    assert result.place_energy == 0.0 and result.place_expert_energy == -1.0
+    assert policy.scored == [("place", (1, 4, 4))]
+    summary = summarize([result])
+    assert summary["pick_by"] == ["expert"]
+    assert summary["diagnosis"] == {
+        "place": {"failures": 1, "sampler": 1, "model": 0, "no_expert": 0}
+    }
+    plain = run_trial(FixedPosePolicy(far_away), "mug", "upright", seed=3)
+    assert plain.pick_by == "model" and plain.pick_energy is None
+    assert summarize([plain])["diagnosis"] == {}
+
+
+def test_diagnosis_tells_sampler_misses_from_model_preferences(tmp_path):
+    def trial(seed, place, energy, expert):
+        return TrialResult(
+            seed, True, "", place, "" if place else "fell", 0.2, 0.3, None, None,
+            place_energy=energy, place_expert_energy=expert,
+        )  # fmt: skip
+
+    results = [
+        trial(0, True, 10.0, 11.0),  # a success is nobody's loss
+        trial(1, False, 10.0, 9.0),  # the demonstrator's pose was better: the sampler
+        trial(2, False, 10.0, 12.0),  # the model prefers its failing choice
+        trial(3, False, 10.0, 10.0),  # a tie is the model's
+        trial(4, False, 10.0, None),  # no demonstrator pose for this scene
+    ]
+    summary = summarize(results)
+    assert "pick" not in summary["diagnosis"]
+    assert summary["diagnosis"]["place"] == {
+        "failures": 4, "sampler": 1, "model": 2, "no_expert": 1
+    }  # fmt: skip
+    header = {"task": "bottle", "scenario": "upright", "checkpoint": "c", "sampler": "default"}
+    write_report(tmp_path, {**header, "seeds": list(range(5))}, results)
+    assert "| place | 4 | 1 | 2 | 1 |" in (tmp_path / "report.md").read_text()
 
 
 def test_report_counts_rates_and_reasons(tmp_path):

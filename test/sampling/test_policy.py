@@ -1,4 +1,4 @@
-"""EDFPolicy: sampled poses respect the robot's reachable box."""
+"""EDFPolicy: sampled poses respect the robot's reachable box; scores match samples."""
 
 import numpy as np
 import pytest
@@ -24,3 +24,18 @@ def test_poses_are_sampled_only_inside_the_reach_box():
     assert free.poses[:, 2, 3].min() < reach[0][2]  # the limit is what kept them above
     with pytest.raises(PolicyError, match="outside the reachable box"):
         policy.infer("pick", scene, seed=1, reach_box=((1, 1, 1), (2, 2, 2)))
+
+
+def test_score_gives_the_energies_infer_ranked_by():
+    model = small_pick_model().float()
+    rng = np.random.default_rng(1)
+    scene = PointCloud(rng.uniform([0, 0, 0], [0.2, 0.2, 0.1], (300, 3)), None, "world")
+    sampler = SamplerConfig(num_chains=8, init_candidates=32, mh_steps=3, langevin_steps=2)
+    policy = EDFPolicy({"pick": model}, sampler)
+    candidates = policy.infer("pick", scene, seed=2)
+    scores = policy.score("pick", scene, None, candidates.poses)
+    np.testing.assert_allclose(scores, candidates.energies, rtol=1e-4, atol=1e-5)
+    with pytest.raises(PolicyError, match=r"shape \(B, 4, 4\)"):
+        policy.score("pick", scene, None, candidates.poses[0])
+    with pytest.raises(PolicyError, match="no place model"):
+        policy.score("place", scene, scene, candidates.poses)
