@@ -129,6 +129,13 @@ def _expert_pose(episode, stage: str, seed: int):
     return episode.expert_place_pose()
 
 
+def _expert_pose_aside(episode, stage: str, seed: int):
+    """:func:`_expert_pose`, found in a twin of the episode, so that the trial goes on
+    exactly as it would have without the diagnosis."""
+    with episode.twin() as twin:
+        return _expert_pose(twin, stage, seed)
+
+
 def _expert_pick(episode, seed: int) -> StageOutcome:
     pose = _expert_pose(episode, "pick", seed)
     if pose is None:
@@ -153,7 +160,7 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
     outcome = StageOutcome(False, "", candidates.timings["total"], pose)
     if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
         outcome.energy = float(candidates.energies[index])
-        expert = _expert_pose(episode, stage, seed)
+        expert = _expert_pose_aside(episode, stage, seed)
         if expert is not None:
             outcome.expert_energy = float(policy.score(stage, scene, grasp, expert[None])[0])
     execute = episode.execute_pick if stage == "pick" else episode.execute_place

@@ -83,6 +83,21 @@ class Episode:
     def close(self) -> None:
         self.world.close()
 
+    def twin(self) -> Episode:
+        """A separate episode in this one's current state: the same seed's scene with every
+        body where it is here, the gripper's pose and fingers copied, velocities zero, and
+        the same holding flag. For queries that test poses by moving the gripper there and
+        back (the demonstrator's choice of a pose) without touching this episode's physics,
+        which teleporting back, or even pybullet's save and restore, perturbs in rounding.
+        The caller closes it."""
+        other = Episode(self.scene.task_name, self.scene.scenario, self.scene.seed, self.config)
+        for name in self.world.bodies:
+            if name != Gripper.NAME and name in other.world.bodies:
+                other.world.set_object_pose(name, self.world.object_pose(name))
+        other.gripper.copy_state(self.gripper)
+        other.holding = self.holding
+        return other
+
     def __enter__(self) -> Episode:
         return self
 

@@ -157,6 +157,13 @@ class Gripper:
         """Current distance between the finger pads, metres."""
         return sum(self.world.client.getJointState(self.body, j)[0] for j in (0, 1))
 
+    def copy_state(self, other: Gripper) -> None:
+        """Take ``other``'s pose and finger positions (another world's gripper), at rest."""
+        self.teleport(other.pose())
+        for joint in (0, 1):
+            position = other.world.client.getJointState(other.body, joint)[0]
+            self.world.client.resetJointState(self.body, joint, position)
+
     def teleport(self, T_world_gripper: np.ndarray) -> None:
         pos, quat = matrix_to_pose(T_world_gripper)
         self.world.client.resetBasePositionAndOrientation(self.body, pos, quat)

@@ -161,3 +161,27 @@ def test_place_pose_must_not_sink_the_held_object_into_the_scene(ci_config, task
         # the check moved nothing: the object is still held where it was
         np.testing.assert_allclose(episode.world.object_pose("target"), before, atol=1e-9)
         assert episode.execute_place(T)
+
+
+@pytest.mark.slow
+def test_a_twin_answers_for_the_episode_without_touching_it():
+    """The demonstrator's place pose found in a twin is the episode's own, and asking the
+    twin leaves the episode's physics bit for bit as it was."""
+
+    def place(ask_twin: bool):
+        with Episode("mug", "upright", 5) as episode:
+            assert episode.execute_pick(episode.expert_pick_pose(rng=np.random.default_rng(5)))
+            twin_pose = None
+            if ask_twin:
+                with episode.twin() as twin:
+                    assert twin.holding
+                    twin_pose = twin.expert_place_pose()
+            pose = episode.expert_place_pose()
+            result = episode.execute_place(pose)
+            return twin_pose, pose, episode.world.object_pose("target"), result.success
+
+    twin_pose, pose, final, success = place(ask_twin=True)
+    _, pose_alone, final_alone, success_alone = place(ask_twin=False)
+    np.testing.assert_allclose(twin_pose, pose, atol=1e-6)
+    assert np.array_equal(pose, pose_alone) and np.array_equal(final, final_alone)
+    assert success == success_alone
