@@ -9,9 +9,9 @@ one single-threaded torch each), so both cores are used.
 Two options serve diagnosis rather than the paper's tables. ``expert_pick``: the
 scripted demonstrator picks, so the place rate measures the place model alone.
 ``diagnose``: each stage the model ran also records the model's energy of the pose
-it executed and of the demonstrator's pose for that scene; a failure where the
-demonstrator's pose scores lower was lost by the sampler, one where it does not was
-lost by the model.
+it executed and the lowest it gives any feasible demonstrator pose for that scene
+(every grasp the demonstrator could choose; every goal yaw); a failure where that is
+lower was lost by the sampler, one where it is not was lost by the model.
 """
 
 from __future__ import annotations
@@ -44,7 +44,8 @@ class TrialResult:
     pick_energy: float | None = None
     """``diagnose``: the model's energy of the executed pose (None: not recorded)."""
     pick_expert_energy: float | None = None
-    """``diagnose``: the model's energy of the demonstrator's pose (None: none feasible)."""
+    """``diagnose``: the lowest energy the model gives a feasible demonstrator pose
+    (None: none feasible)."""
     place_energy: float | None = None
     place_expert_energy: float | None = None
 
@@ -122,22 +123,15 @@ def run_trial(
     )
 
 
-def _expert_pose(episode, stage: str, seed: int):
-    """The scripted demonstrator's pose for this stage now, or None (none feasible)."""
-    if stage == "pick":
-        return episode.expert_pick_pose(rng=np.random.default_rng(seed))
-    return episode.expert_place_pose()
-
-
-def _expert_pose_aside(episode, stage: str, seed: int):
-    """:func:`_expert_pose`, found in a twin of the episode, so that the trial goes on
-    exactly as it would have without the diagnosis."""
+def _expert_poses_aside(episode, stage: str) -> list[np.ndarray]:
+    """Every feasible demonstrator pose for this stage now, found in a twin of the
+    episode, so that the trial goes on exactly as it would have without the diagnosis."""
     with episode.twin() as twin:
-        return _expert_pose(twin, stage, seed)
+        return twin.expert_pick_poses() if stage == "pick" else twin.expert_place_poses()
 
 
 def _expert_pick(episode, seed: int) -> StageOutcome:
-    pose = _expert_pose(episode, "pick", seed)
+    pose = episode.expert_pick_pose(rng=np.random.default_rng(seed))
     if pose is None:
         return StageOutcome(False, "expert: no feasible grasp of the target")
     result = episode.execute_pick(pose)
@@ -160,9 +154,10 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
     outcome = StageOutcome(False, "", candidates.timings["total"], pose)
     if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
         outcome.energy = float(candidates.energies[index])
-        expert = _expert_pose_aside(episode, stage, seed)
-        if expert is not None:
-            outcome.expert_energy = float(policy.score(stage, scene, grasp, expert[None])[0])
+        experts = _expert_poses_aside(episode, stage)
+        if experts:  # the best of them by the model's measure
+            scores = policy.score(stage, scene, grasp, np.stack(experts))
+            outcome.expert_energy = float(scores.min())
     execute = episode.execute_pick if stage == "pick" else episode.execute_place
     result = execute(pose)
     outcome.success, outcome.reason = result.success, result.reason

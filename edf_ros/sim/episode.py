@@ -178,17 +178,8 @@ class Episode:
                 (rim or handle: diverse, inconsistent).
             rng: chooses among the feasible grasps (``fixed`` ignores it).
         """
-        if mode not in DEMO_MODES:
-            raise ValueError(f"unknown demonstration mode {mode!r}; choose from {DEMO_MODES}")
         rng = rng or np.random.default_rng(self.scene.seed)
-        T_object = self.world.object_pose(TARGET)
-        feasible: list[tuple[float, GraspCandidate, np.ndarray]] = []
-        for candidate in self.task.grasp_candidates(self.scene.target, mode):
-            T = T_object @ candidate.T_object_gripper
-            if self._grasp_feasible(T):
-                # prefer grasps from above: lower palms hit the table and the support
-                score = candidate.preference + 2.0 * (1.0 + T[2, 2])
-                feasible.append((score, candidate, T))
+        feasible = self._feasible_grasps(mode)
         if not feasible:
             return None
         if mode == "fixed":
@@ -200,13 +191,39 @@ class Episode:
         good = sorted(feasible, key=lambda item: item[0])[: max(1, len(feasible) // 2 + 1)]
         return good[int(rng.integers(len(good)))][2]
 
+    def expert_pick_poses(self, mode: str = "rim") -> list[np.ndarray]:
+        """Every feasible demonstrator grasp of the target as it lies now, preferred first
+        (:meth:`expert_pick_pose` draws from the better half)."""
+        return [T for _, _, T in sorted(self._feasible_grasps(mode), key=lambda f: f[0])]
+
+    def _feasible_grasps(self, mode: str) -> list[tuple[float, GraspCandidate, np.ndarray]]:
+        """(preference score, candidate, gripper pose) of each feasible grasp, unsorted."""
+        if mode not in DEMO_MODES:
+            raise ValueError(f"unknown demonstration mode {mode!r}; choose from {DEMO_MODES}")
+        T_object = self.world.object_pose(TARGET)
+        feasible = []
+        for candidate in self.task.grasp_candidates(self.scene.target, mode):
+            T = T_object @ candidate.T_object_gripper
+            if self._grasp_feasible(T):
+                # prefer grasps from above: lower palms hit the table and the support
+                score = candidate.preference + 2.0 * (1.0 + T[2, 2])
+                feasible.append((score, candidate, T))
+        return feasible
+
     def expert_place_pose(self) -> np.ndarray | None:
         """Gripper pose that puts the held object at the task's goal, or ``None``."""
+        poses = self.expert_place_poses()
+        return poses[0] if poses else None
+
+    def expert_place_poses(self) -> list[np.ndarray]:
+        """Every feasible gripper pose that puts the held object at one of the task's goal
+        poses (a plate's at several yaws), the one the demonstrator takes first: the least
+        turn from the gripper's pose, approach pointing down. Empty when nothing is held."""
         if not self.holding:
-            return None
+            return []
         T_gripper = self.gripper.pose()
         T_gripper_object = np.linalg.inv(T_gripper) @ self.world.object_pose(TARGET)
-        best = None
+        scored = []
         for T_goal in self.task.place_targets(self.world, self.scene.target):
             T = T_goal @ np.linalg.inv(T_gripper_object)
             if not self._reachable(T) or self._place_collisions(T):
@@ -214,10 +231,8 @@ class Episode:
             angle = np.linalg.norm(
                 Rotation.from_matrix(T[:3, :3].T @ T_gripper[:3, :3]).as_rotvec()
             )
-            score = angle - 3.0 * (-T[2, 2])  # the approach axis pointing down is easiest
-            if best is None or score < best[0]:
-                best = (score, T)
-        return None if best is None else best[1]
+            scored.append((angle - 3.0 * (-T[2, 2]), len(scored), T))  # down is easiest
+        return [T for _, _, T in sorted(scored, key=lambda item: item[:2])]
 
     # ------------------------------------------------------------ internals
 

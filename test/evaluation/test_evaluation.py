@@ -27,7 +27,8 @@ class FixedPosePolicy:
 
 
 class ScoringPolicy(FixedPosePolicy):
-    """A fixed pose at energy 0; every other pose it is asked about scores ``expert``."""
+    """A fixed pose at energy 0; poses it is asked about score from ``expert`` + 1 down to
+    ``expert`` (the last lowest)."""
 
     def __init__(self, pose, expert):
         super().__init__(pose)
@@ -36,7 +37,7 @@ class ScoringPolicy(FixedPosePolicy):
 
     def score(self, stage, scene, grasp, poses):
         self.scored.append((stage, poses.shape))
-        return np.full(len(poses), self.expert)
+        return np.linspace(self.expert + 1, self.expert, len(poses))
 
 
 class RefusingPolicy:
@@ -76,8 +77,10 @@ def test_expert_pick_isolates_the_place_and_diagnose_scores_the_demonstrators_po
     assert result.pick_by == "expert" and result.pick_success and result.pick_energy is None
     assert [c[0] for c in policy.calls] == ["place"] and policy.calls[0][2] > 100
     assert not result.place_success and result.place_reason
+    # the best of every feasible demonstrator pose (the mug hangs at two), by the model
     assert result.place_energy == 0.0 and result.place_expert_energy == -1.0
-    assert policy.scored == [("place", (1, 4, 4))]
+    [(stage, shape)] = policy.scored
+    assert stage == "place" and shape[0] >= 2 and shape[1:] == (4, 4)
     summary = summarize([result])
     assert summary["pick_by"] == ["expert"]
     assert summary["diagnosis"] == {

@@ -175,7 +175,7 @@ def test_a_twin_answers_for_the_episode_without_touching_it():
             if ask_twin:
                 with episode.twin() as twin:
                     assert twin.holding
-                    twin_pose = twin.expert_place_pose()
+                    twin_pose = twin.expert_place_poses()[0]
             pose = episode.expert_place_pose()
             result = episode.execute_place(pose)
             return twin_pose, pose, episode.world.object_pose("target"), result.success
