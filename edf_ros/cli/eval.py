@@ -8,8 +8,9 @@ the paper's Tables II-IV whose models exist (``models/<task>``,
 
 For diagnosis (not the paper's protocol): ``--pick expert`` lets the scripted
 demonstrator pick, so the place rate measures the place model alone; ``--diagnose``
-scores the demonstrator's pose with the model in every stage the model ran and counts
-failures lost by the sampler (the demonstrator's pose scored lower) and by the model.
+scores every feasible demonstrator pose with the model in each stage the model ran and
+counts failures lost by the sampler (one scored lower than the executed pose) and by
+the model (none did).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def parse_args(argv):
     parser.add_argument(
         "--diagnose",
         action="store_true",
-        help="also score the demonstrator's pose per stage: sampler or model lost a failure",
+        help="also score the demonstrator's poses per stage: sampler or model lost a failure",
     )
     parser.add_argument("--out", required=True, type=Path, help="report folder")
     args = parser.parse_args(argv)

@@ -55,10 +55,10 @@ def group_reasons(reasons: dict[str, int]) -> list[tuple[str, int]]:
 def diagnose_failures(results: list[TrialResult], stage: str) -> dict | None:
     """Who lost each failed ``stage``, from the energies ``diagnose`` records.
 
-    Returns None when no trial recorded them; else counts of failures where the
-    demonstrator's pose scored lower than the executed one (``sampler``: a better pose by
-    the model's own measure was not found), scored no lower (``model``: the model prefers
-    its failing choice), or did not exist (``no_expert``).
+    Returns None when no trial recorded them; else counts of failures where a feasible
+    demonstrator pose scored lower than the executed one (``sampler``: a better pose by
+    the model's own measure was not found), none did (``model``: the model prefers its
+    failing choice), or none was feasible (``no_expert``).
     """
     ran = [r for r in results if getattr(r, f"{stage}_energy") is not None]
     if not ran:
@@ -107,10 +107,11 @@ def _diagnosis_lines(summary: dict) -> list[str]:
     lines = [
         "",
         "Who lost the failures, by the model's own energies (lower is better) of the pose it "
-        "executed and of the scripted demonstrator's pose for the same scene:",
+        "executed and of the best of the scripted demonstrator's feasible poses for the same "
+        "scene:",
         "",
-        "| stage | failures | demonstrator's pose lower: the sampler missed it "
-        "| not lower: the model prefers its choice | no demonstrator pose |",
+        "| stage | failures | a demonstrator pose lower: the sampler missed it "
+        "| none lower: the model prefers its choice | no feasible demonstrator pose |",
         "|---|---|---|---|---|",
     ]
     for stage, d in summary["diagnosis"].items():

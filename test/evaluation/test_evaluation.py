@@ -69,7 +69,7 @@ def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
 
 
 @pytest.mark.slow
-def test_expert_pick_isolates_the_place_and_diagnose_scores_the_demonstrators_pose(tmp_path):
+def test_expert_pick_isolates_the_place_and_diagnose_scores_the_demonstrators_poses(tmp_path):
     far_away = np.eye(4)
     far_away[:3, 3] = [5.0, 5.0, 5.0]
     policy = ScoringPolicy(far_away, expert=-1.0)
