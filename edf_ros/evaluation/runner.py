@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["StageOutcome", "TrialResult", "first_feasible", "run_trial", "run_trials"]
+__all__ = ["StageOutcome", "TrialResult", "run_trial", "run_trials"]
 
 
 @dataclass
@@ -148,8 +148,7 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
         candidates = policy.infer(stage, scene, grasp, seed=seed, reach_box=reach)
     except PolicyError as error:
         return StageOutcome(False, f"policy: {error}")
-    precheck = episode.pick_precheck if stage == "pick" else episode.place_precheck
-    index = first_feasible_index(candidates.poses, precheck)
+    index = episode.first_feasible_index(stage, candidates.poses)
     pose = candidates.poses[index]
     outcome = StageOutcome(False, "", candidates.timings["total"], pose)
     if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
@@ -162,20 +161,6 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
     result = execute(pose)
     outcome.success, outcome.reason = result.success, result.reason
     return outcome
-
-
-def first_feasible_index(poses: np.ndarray, precheck) -> int:
-    """Index of the best-ranked pose the robot's planner accepts (``precheck`` returns ''),
-    as in the paper ("the lowest-energy feasible pose"); 0 if none is accepted."""
-    for index, pose in enumerate(poses):
-        if not precheck(pose):
-            return index
-    return 0
-
-
-def first_feasible(poses: np.ndarray, precheck) -> np.ndarray:
-    """The pose at :func:`first_feasible_index`."""
-    return poses[first_feasible_index(poses, precheck)]
 
 
 def save_trial_image(episode, path, title: str) -> None:

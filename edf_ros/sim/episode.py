@@ -349,6 +349,13 @@ class Episode:
             return f"place pose: held object sinks into {depths}"
         return ""
 
+    def first_feasible_index(self, stage: str, poses) -> int:
+        """Index of the best-ranked of ``poses`` the robot's planner accepts for ``stage``
+        (its precheck returns ''), as in the paper ("the lowest-energy feasible pose");
+        0 if it accepts none."""
+        check = self.pick_precheck if stage == "pick" else self.place_precheck
+        return next((i for i, pose in enumerate(poses) if not check(pose)), 0)
+
     def _pick_precheck(self, T) -> str:
         """As :meth:`pick_precheck`, but leaves the open gripper at the pre-grasp pose."""
         why = _check_pose(T)

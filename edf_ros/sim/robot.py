@@ -89,8 +89,7 @@ class MockRobot:
 
     def first_feasible(self, stage: str, poses: list[np.ndarray]) -> np.ndarray:
         """The best-ranked candidate the robot's planner accepts (the first if none is)."""
-        check = self.episode.pick_precheck if stage == "pick" else self.episode.place_precheck
-        return next((pose for pose in poses if not check(pose)), poses[0])
+        return poses[self.episode.first_feasible_index(stage, poses)]
 
     def _after(self, result: StageResult, stage: str) -> StageResult:
         self.step += 1
