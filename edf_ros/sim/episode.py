@@ -43,6 +43,29 @@ def _translate(T: np.ndarray, offset_world: np.ndarray) -> np.ndarray:
     return out
 
 
+def _grasp_change(before: np.ndarray, after: np.ndarray) -> tuple[float, float]:
+    """How far a held object moved in the grasp: (mm, degrees)."""
+    turn = Rotation.from_matrix(before[:3, :3].T @ after[:3, :3]).magnitude()
+    return 1000 * float(np.linalg.norm(after[:3, 3] - before[:3, 3])), float(np.degrees(turn))
+
+
+def _with_grasp_slip(result: StageResult, grasps: list[np.ndarray]) -> StageResult:
+    """A failed place's reason, with how far the object moved in the grasp while carried
+    and on the final approach (``grasps``: as observed, before the final approach, at the
+    end). A place pose that sends the object into the fixture shows as a slide on the
+    final approach; the grasp cloud the policy saw no longer matches after a slide while
+    carried. A success is returned as it is."""
+    if result.success or len(grasps) < 3:
+        return result
+    carried, final = _grasp_change(*grasps[:2]), _grasp_change(*grasps[1:3])
+    return StageResult(
+        False,
+        f"{result.reason} (in the grasp the object moved {carried[0]:.0f} mm, "
+        f"{carried[1]:.0f} deg while carried, {final[0]:.0f} mm, {final[1]:.0f} deg on "
+        "the final approach)",
+    )
+
+
 def _check_pose(T) -> str:
     """Why ``T`` is not a rigid transform, or an empty string."""
     try:
@@ -440,10 +463,14 @@ class Episode:
         pre = _translate(T, self.task.preplace_offset(self.world, ex.preplace_offset_m))
         above = pre.copy()
         above[2, 3] = max(pre[2, 3], self.config.execution.observe_height_m - 0.2)
+        grasps = [self._held_in_gripper()]  # as observed; then before the final approach
         for goal in (above, pre, T):
+            if goal is T:
+                grasps.append(self._held_in_gripper())
             failure = self._move(goal, allowed={TARGET})
             if failure is not None:
-                return failure
+                return _with_grasp_slip(failure, grasps + [self._held_in_gripper()])
+        grasps.append(self._held_in_gripper())
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
         self.holding = False
@@ -452,7 +479,11 @@ class Episode:
         self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
         if failure is not None:
             return StageResult(False, f"retreat after release failed: {failure.reason}")
-        return self.task.check_place(self.world, ex)
+        return _with_grasp_slip(self.task.check_place(self.world, ex), grasps)
+
+    def _held_in_gripper(self) -> np.ndarray:
+        """``T_gripper_object`` now (a read: nothing moves)."""
+        return np.linalg.inv(self.gripper.pose()) @ self.world.object_pose(TARGET)
 
     def _move(
         self, goal: np.ndarray, allowed: set[str], check_contacts: bool = True

@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from edf_ros.sim import Episode
-from edf_ros.sim.tasks.base import gripper_frame
+from edf_ros.sim.episode import _with_grasp_slip
+from edf_ros.sim.tasks.base import StageResult, gripper_frame
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -143,6 +145,22 @@ def test_place_pose_must_keep_the_gripper_clear_of_the_scene(ci_config):
         low[2, 3] = 0.005  # the gripper down at the table
         why = episode.place_precheck(low)
         assert why.startswith("place pose: gripper collides with") and "table" in why
+
+
+def test_a_failed_place_says_how_far_the_object_moved_in_the_grasp():
+    observed = np.eye(4)
+    before_final = np.eye(4)
+    before_final[:3, 3] = [0.003, 0.0, 0.004]  # 5 mm while carried
+    final = before_final.copy()
+    final[:3, :3] = Rotation.from_euler("x", 30, degrees=True).as_matrix()
+    final[:3, 3] += [0.0, 0.02, 0.0]  # 20 mm and 30 deg on the final approach
+    grasps = [observed, before_final, final]
+    result = _with_grasp_slip(StageResult(False, "mug fell onto the table"), grasps)
+    assert result.reason == (
+        "mug fell onto the table (in the grasp the object moved 5 mm, 0 deg while carried, "
+        "20 mm, 30 deg on the final approach)"
+    )
+    assert _with_grasp_slip(StageResult(True), grasps) == StageResult(True)
 
 
 @pytest.mark.parametrize(("task", "drop_m"), [("bottle", 0.06), ("mug", 0.15)])
