@@ -337,8 +337,11 @@ class Episode:
         reach box, the open gripper at the grasp pose touching nothing but the target
         (the allowed collision of a pick), a collision-free pre-grasp pose. Nothing
         moves (the gripper is put back), so a caller can walk a ranked list and execute
-        the first that passes.
+        the first that passes. While an object is held every pick is refused untried:
+        the check opens the fingers, which would drop it.
         """
+        if self.holding:
+            return "already holding an object"
         saved = self.gripper.pose()
         try:
             return self._pick_precheck(T_world_gripper)

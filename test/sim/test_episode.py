@@ -147,6 +147,21 @@ def test_place_pose_must_keep_the_gripper_clear_of_the_scene(ci_config):
         assert why.startswith("place pose: gripper collides with") and "table" in why
 
 
+def test_pick_checks_while_holding_refuse_without_dropping_the_object(ci_config):
+    """The pick check opens the fingers; asked while an object is held (a mock robot sent
+    pick candidates after its pick) it must refuse untried, not drop the object."""
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        grasp = episode.expert_pick_pose("rim")
+        assert episode.execute_pick(grasp)
+        held = np.linalg.inv(episode.gripper.pose()) @ episode.world.object_pose("target")
+        assert episode.pick_precheck(grasp) == "already holding an object"
+        assert episode.first_feasible_index("pick", [grasp]) == 0
+        episode.world.step(episode.world.steps_for(0.5))
+        now = np.linalg.inv(episode.gripper.pose()) @ episode.world.object_pose("target")
+        np.testing.assert_allclose(now, held, atol=1e-3)
+        assert episode.execute_place(episode.expert_place_pose())
+
+
 def test_a_failed_place_says_how_far_the_object_moved_in_the_grasp():
     observed = np.eye(4)
     before_final = np.eye(4)
