@@ -70,9 +70,6 @@ class MockRobotNode(Node):
     def on_candidates(self, stage: str, msg: PoseArray) -> None:
         if not msg.poses:
             return
-        if stage == "pick" and self.robot.holding:  # as for a pick target
-            self.get_logger().info("ignoring pick_candidates: already holding an object")
-            return
         try:
             poses = [pose_msg_to_transform(p) for p in msg.poses]
         except ValueError as error:

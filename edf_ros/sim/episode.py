@@ -244,8 +244,7 @@ class Episode:
         turn from the gripper's pose, approach pointing down. Empty when nothing is held."""
         if not self.holding:
             return []
-        T_gripper = self.gripper.pose()
-        T_gripper_object = np.linalg.inv(T_gripper) @ self.world.object_pose(TARGET)
+        T_gripper, T_gripper_object = self.gripper.pose(), self._held_in_gripper()
         scored = []
         for T_goal in self.task.place_targets(self.world, self.scene.target):
             T = T_goal @ np.linalg.inv(T_gripper_object)
@@ -307,7 +306,7 @@ class Episode:
             return {}
         client, body = self.world.client, self.world.bodies[TARGET]
         saved, velocity = self.world.object_pose(TARGET), client.getBaseVelocity(body)
-        T_gripper_object = np.linalg.inv(self.gripper.pose()) @ saved
+        T_gripper_object = self._held_in_gripper()
         allowed = self.config.execution.place_object_penetration_m
         try:
             self.world.set_object_pose(TARGET, np.asarray(T, dtype=np.float64) @ T_gripper_object)
