@@ -11,6 +11,7 @@ import torch
 
 from edf_ros.geometry import PointCloud, PointCloudError, matrix_to_quaternion
 from edf_ros.policy import STAGES, EDFPolicy, PolicyError, load_sampler_config
+from edf_ros.visualization import plot_poses
 
 
 def parse_args(argv):
@@ -29,6 +30,9 @@ def parse_args(argv):
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--sampler", default="default", help="section of config/sampling.yaml")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument(
+        "--image", type=Path, help="also draw the poses over the scene (and the held object) here"
+    )
     return parser.parse_args(argv)
 
 
@@ -40,6 +44,9 @@ def main(argv: list[str] | None = None) -> int:
         scene = PointCloud.load_npz(args.scene)
         grasp = PointCloud.load_npz(args.grasp) if args.grasp else None
         result = policy.infer(stage, scene, grasp, args.num, args.seed)
+        if args.image:
+            title = f"edf infer {stage}: {args.checkpoint}, scene {args.scene.name}"
+            plot_poses(args.image, scene, result.poses, result.energies, grasp, title)
     except (PolicyError, PointCloudError, OSError, ValueError) as error:
         print(f"edf infer: {error}", file=sys.stderr)
         return 1
@@ -64,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
                     "frame_id": result.frame_id,
                     "poses": rows,
                     "timings_s": result.timings,
+                    "image": str(args.image) if args.image else None,
                 },
                 indent=2,
             )
@@ -78,4 +86,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['rank']:>8} {numbers} {row['chains']:>8}")
     timing = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items())
     print(f"timings: {timing}")
+    if args.image:
+        print(f"picture: {args.image}")
     return 0

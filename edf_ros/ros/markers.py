@@ -8,18 +8,9 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from edf_ros.ros.conversions import transform_to_pose_msg
+from edf_ros.visualization import GRIPPER_SEGMENTS_M, energy_badness
 
 __all__ = ["candidate_markers"]
-
-# Gripper frame (edf_ros.sim.gripper): origin between the fingertips, +z approach,
-# fingers at y = +/- opening / 2 reaching back along -z to the palm.
-_OPENING_M, _FINGER_M, _STEM_M = 0.08, 0.05, 0.04
-_SEGMENTS = [
-    ((0, -_OPENING_M / 2, 0), (0, -_OPENING_M / 2, -_FINGER_M)),
-    ((0, _OPENING_M / 2, 0), (0, _OPENING_M / 2, -_FINGER_M)),
-    ((0, -_OPENING_M / 2, -_FINGER_M), (0, _OPENING_M / 2, -_FINGER_M)),
-    ((0, 0, -_FINGER_M), (0, 0, -_FINGER_M - _STEM_M)),
-]
 
 
 def candidate_markers(
@@ -28,10 +19,8 @@ def candidate_markers(
     """One LINE_LIST gripper per pose (best first), replacing the namespace's old markers."""
     markers = MarkerArray()
     markers.markers.append(Marker(header=header, ns=namespace, action=Marker.DELETEALL))
-    span = float(np.ptp(energies)) if len(energies) > 1 else 1.0
-    points = [Point(x=float(a), y=float(b), z=float(c)) for seg in _SEGMENTS for a, b, c in seg]
-    for index, (pose, energy) in enumerate(zip(poses, energies, strict=True)):
-        badness = (float(energy) - float(energies.min())) / span if span > 0 else 0.0
+    points = [Point(x=a, y=b, z=c) for a, b, c in GRIPPER_SEGMENTS_M.reshape(-1, 3).tolist()]
+    for index, (pose, badness) in enumerate(zip(poses, energy_badness(energies), strict=True)):
         marker = Marker(header=header, ns=namespace, id=index, type=Marker.LINE_LIST)
         marker.action = Marker.ADD
         marker.pose = transform_to_pose_msg(pose)

@@ -1,0 +1,127 @@
+"""Pictures of sampled gripper poses over the cloud they were sampled on (no ROS).
+
+The gripper's wireframe and the energy colours are shared with the RViz markers
+of ``infer_node`` (:mod:`edf_ros.ros.markers`), so a pose looks the same in
+both. Matplotlib is imported only when a picture is drawn.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from edf_ros.geometry import PointCloud
+
+__all__ = ["GRIPPER_SEGMENTS_M", "energy_badness", "gripper_lines", "plot_poses"]
+
+# Gripper frame (edf_ros.sim.gripper): origin between the fingertips, +z approach,
+# fingers at y = +/- opening / 2 reaching back along -z to the palm, then the stem.
+_OPENING_M, _FINGER_M, _STEM_M = 0.08, 0.05, 0.04
+GRIPPER_SEGMENTS_M = np.array(
+    [
+        ((0, -_OPENING_M / 2, 0), (0, -_OPENING_M / 2, -_FINGER_M)),
+        ((0, _OPENING_M / 2, 0), (0, _OPENING_M / 2, -_FINGER_M)),
+        ((0, -_OPENING_M / 2, -_FINGER_M), (0, _OPENING_M / 2, -_FINGER_M)),
+        ((0, 0, -_FINGER_M), (0, 0, -_FINGER_M - _STEM_M)),
+    ]
+)
+"""(4, 2, 3) line segments of the gripper's outline in its own frame, metres."""
+
+_MAX_SCENE_POINTS = 40_000  # more only slows the drawing: the points overlap at this size
+_MARGIN_M = 0.12  # scene shown around the drawn poses (and the placed object)
+
+
+def energy_badness(energies: np.ndarray) -> np.ndarray:
+    """(K,) in [0, 1]: 0 for the lowest energy, 1 for the highest (all 0 if equal)."""
+    energies = np.asarray(energies, dtype=np.float64)
+    span = float(np.ptp(energies)) if len(energies) > 1 else 0.0
+    if span <= 0:
+        return np.zeros(len(energies))
+    return (energies - energies.min()) / span
+
+
+def gripper_lines(poses: np.ndarray) -> np.ndarray:
+    """(K, 4, 2, 3) the gripper outline's segments at each pose ``(K, 4, 4)``."""
+    poses = np.asarray(poses, dtype=np.float64)
+    return (
+        GRIPPER_SEGMENTS_M @ poses[:, None, :3, :3].transpose(0, 1, 3, 2)
+        + poses[:, None, None, :3, 3]
+    )
+
+
+def plot_poses(
+    path: str | os.PathLike,
+    scene: PointCloud,
+    poses: np.ndarray,
+    energies: np.ndarray,
+    grasp: PointCloud | None = None,
+    title: str = "",
+) -> Path:
+    """Write a PNG: the scene from above and from the side, with each pose's gripper.
+
+    Args:
+        path: the PNG to write (its folder must exist).
+        scene: the cloud the poses were sampled on (its frame is the poses' frame).
+        poses: (K, 4, 4) gripper poses, best first; K >= 1.
+        energies: (K,) their energies: green is the lowest, red the highest; the best
+            is drawn thick.
+        grasp: for place, the grasp cloud in the gripper frame: drawn where the best
+            pose puts the held object.
+        title: the figure's title.
+
+    Returns:
+        ``path``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    poses = np.asarray(poses, dtype=np.float64)
+    energies = np.asarray(energies, dtype=np.float64)
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4) or len(poses) == 0:
+        raise ValueError(f"poses must have shape (K, 4, 4) with K >= 1, got {poses.shape}")
+    if energies.shape != (len(poses),):
+        raise ValueError(f"energies must have shape ({len(poses)},), got {energies.shape}")
+    lines = gripper_lines(poses)
+    held = grasp.transformed(poses[0]).xyz if grasp is not None and len(grasp) else None
+    drawn = lines.reshape(-1, 3) if held is None else np.concatenate((lines.reshape(-1, 3), held))
+    low, high = drawn.min(0) - _MARGIN_M, drawn.max(0) + _MARGIN_M
+    inside = np.all((scene.xyz >= low) & (scene.xyz <= high), axis=1)
+    xyz, rgb = scene.xyz[inside], scene.rgb[inside]
+    if len(xyz) > _MAX_SCENE_POINTS:  # evenly thinned, the same picture every time
+        keep = np.linspace(0, len(xyz) - 1, _MAX_SCENE_POINTS).astype(int)
+        xyz, rgb = xyz[keep], rgb[keep]
+    badness = energy_badness(energies)
+    frame = scene.frame_id or "scene frame"
+    figure, axes = plt.subplots(1, 2, figsize=(11, 5.2))
+    views = (((0, 1), "from above"), ((0, 2), "from the side"))
+    for axis, ((u, v), name) in zip(axes, views, strict=True):
+        axis.scatter(xyz[:, u], xyz[:, v], c=rgb, s=2, linewidths=0)
+        if held is not None:
+            axis.scatter(held[:, u], held[:, v], c="#d95f02", s=1.5, alpha=0.3, linewidths=0)
+        for index in range(len(poses) - 1, -1, -1):  # the best last: on top
+            colour = (badness[index], 1.0 - badness[index], 0.1)
+            width, alpha = (3.0, 1.0) if index == 0 else (1.2, 0.7)
+            for start, end in lines[index]:
+                axis.plot(
+                    (start[u], end[u]), (start[v], end[v]), color=colour, lw=width, alpha=alpha
+                )
+        axis.set_aspect("equal")
+        axis.set_xlim(low[u], high[u])
+        axis.set_ylim(low[v], high[v])
+        axis.set_xlabel(f"{'xyz'[u]} (m, {frame})")
+        axis.set_ylabel(f"{'xyz'[v]} (m)")
+        axis.set_title(name, fontsize=10)
+    caption = f"{len(poses)} poses, energy {energies.min():.2f} (green, thick) to "
+    caption += f"{energies.max():.2f} (red)"
+    if held is not None:
+        caption += "; orange: the held object at the best pose"
+    figure.suptitle(f"{title}\n{caption}" if title else caption, fontsize=10)
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
