@@ -8,6 +8,7 @@ both. Matplotlib is imported only when a picture is drawn.
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,7 @@ def plot_poses(
     energies: np.ndarray,
     grasp: PointCloud | None = None,
     title: str = "",
+    highlight: int = 0,
 ) -> Path:
     """Write a PNG: the scene from above and from the side, with each pose's gripper.
 
@@ -65,11 +67,11 @@ def plot_poses(
         path: the PNG to write (its folder must exist).
         scene: the cloud the poses were sampled on (its frame is the poses' frame).
         poses: (K, 4, 4) gripper poses, best first; K >= 1.
-        energies: (K,) their energies: green is the lowest, red the highest; the best
-            is drawn thick.
-        grasp: for place, the grasp cloud in the gripper frame: drawn where the best
-            pose puts the held object.
+        energies: (K,) their energies: green is the lowest, red the highest.
+        grasp: for place, the grasp cloud in the gripper frame: drawn where the
+            highlighted pose puts the held object.
         title: the figure's title.
+        highlight: index of the pose drawn thick (the best; or the one executed).
 
     Returns:
         ``path``.
@@ -85,8 +87,10 @@ def plot_poses(
         raise ValueError(f"poses must have shape (K, 4, 4) with K >= 1, got {poses.shape}")
     if energies.shape != (len(poses),):
         raise ValueError(f"energies must have shape ({len(poses)},), got {energies.shape}")
+    if not 0 <= highlight < len(poses):
+        raise ValueError(f"highlight {highlight} is not a pose index (0..{len(poses) - 1})")
     lines = gripper_lines(poses)
-    held = grasp.transformed(poses[0]).xyz if grasp is not None and len(grasp) else None
+    held = grasp.transformed(poses[highlight]).xyz if grasp is not None and len(grasp) else None
     drawn = lines.reshape(-1, 3) if held is None else np.concatenate((lines.reshape(-1, 3), held))
     low, high = drawn.min(0) - _MARGIN_M, drawn.max(0) + _MARGIN_M
     inside = np.all((scene.xyz >= low) & (scene.xyz <= high), axis=1)
@@ -102,9 +106,10 @@ def plot_poses(
         axis.scatter(xyz[:, u], xyz[:, v], c=rgb, s=2, linewidths=0)
         if held is not None:
             axis.scatter(held[:, u], held[:, v], c="#d95f02", s=1.5, alpha=0.3, linewidths=0)
-        for index in range(len(poses) - 1, -1, -1):  # the best last: on top
+        order = [i for i in range(len(poses) - 1, -1, -1) if i != highlight] + [highlight]
+        for index in order:  # the highlighted last: on top
             colour = (badness[index], 1.0 - badness[index], 0.1)
-            width, alpha = (3.0, 1.0) if index == 0 else (1.2, 0.7)
+            width, alpha = (3.0, 1.0) if index == highlight else (1.2, 0.7)
             for start, end in lines[index]:
                 axis.plot(
                     (start[u], end[u]), (start[v], end[v]), color=colour, lw=width, alpha=alpha
@@ -115,10 +120,11 @@ def plot_poses(
         axis.set_xlabel(f"{'xyz'[u]} (m, {frame})")
         axis.set_ylabel(f"{'xyz'[v]} (m)")
         axis.set_title(name, fontsize=10)
-    caption = f"{len(poses)} poses, energy {energies.min():.2f} (green, thick) to "
-    caption += f"{energies.max():.2f} (red)"
+    caption = f"{len(poses)} poses, energy {energies.min():.2f} (green) to "
+    caption += f"{energies.max():.2f} (red); thick: rank {highlight + 1}"
     if held is not None:
-        caption += "; orange: the held object at the best pose"
+        caption += ", orange: the held object there"
+    title = textwrap.fill(title, 120)  # a failure's reason can be long
     figure.suptitle(f"{title}\n{caption}" if title else caption, fontsize=10)
     figure.tight_layout()
     path = Path(path)

@@ -47,13 +47,15 @@ def test_plot_poses_draws_pick_and_place_pictures(tmp_path):
     poses[:, :3, 3] = [[0, 0, 0.06], [0.05, 0, 0.06], [0, 0.05, 0.08]]
     pick = plot_poses(tmp_path / "pick.png", scene, poses, np.array([1.0, 2.0, 3.0]))
     grasp = PointCloud(rng.normal(0, 0.02, (300, 3)), None, "gripper")
-    place = plot_poses(tmp_path / "place.png", scene, poses, np.zeros(3), grasp, "place")
+    place = plot_poses(tmp_path / "place.png", scene, poses, np.zeros(3), grasp, "x" * 300, 2)
     for path in (pick, place):
         assert path.read_bytes()[:8] == PNG_SIGNATURE and path.stat().st_size > 10_000
     with pytest.raises(ValueError, match=r"\(K, 4, 4\)"):
         plot_poses(tmp_path / "bad.png", scene, poses[:0], np.zeros(0))
     with pytest.raises(ValueError, match="energies"):
         plot_poses(tmp_path / "bad.png", scene, poses, np.zeros(2))
+    with pytest.raises(ValueError, match="highlight 3"):
+        plot_poses(tmp_path / "bad.png", scene, poses, np.zeros(3), highlight=3)
     assert not (tmp_path / "bad.png").exists()
 
 

@@ -67,6 +67,8 @@ class StageOutcome:
     pose: np.ndarray | None = None
     energy: float | None = None
     expert_energy: float | None = None
+    sampled: tuple | None = None
+    """(scene, grasp, candidates, executed index): what the policy saw and returned."""
 
 
 def run_trial(
@@ -105,6 +107,9 @@ def run_trial(
                 f"pick {'ok' if pick.success else 'FAIL'}, "
                 f"place {'ok' if place.success else 'FAIL'}",
             )
+            for stage, outcome in (("pick", pick), ("place", place)):
+                if outcome.sampled is not None:
+                    save_poses_image(outcome, image_path, f"{task}/{scenario} seed {seed} {stage}")
     return TrialResult(
         seed,
         bool(pick.success),
@@ -151,6 +156,7 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
     index = episode.first_feasible_index(stage, candidates.poses)
     pose = candidates.poses[index]
     outcome = StageOutcome(False, "", candidates.timings["total"], pose)
+    outcome.sampled = (scene, grasp, candidates, index)
     if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
         outcome.energy = float(candidates.energies[index])
         experts = _expert_poses_aside(episode, stage)
@@ -178,6 +184,28 @@ def save_trial_image(episode, path, title: str) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
+
+
+def save_poses_image(outcome: StageOutcome, image_path, title: str) -> None:
+    """Beside the trial's picture (``trial_<seed>_<stage>_poses.png``): the stage's
+    sampled poses over the cloud the policy saw, the executed one thick."""
+    from pathlib import Path
+
+    from edf_ros.visualization import plot_poses
+
+    scene, grasp, candidates, index = outcome.sampled
+    stage = "pick" if grasp is None else "place"
+    path = Path(image_path)
+    verdict = "ok" if outcome.success else f"FAIL: {outcome.reason}"
+    plot_poses(
+        path.with_name(f"{path.stem}_{stage}_poses.png"),
+        scene,
+        candidates.poses,
+        candidates.energies,
+        grasp,
+        f"{title}, executed rank {index + 1}: {verdict}",
+        highlight=index,
+    )
 
 
 # ------------------------------------------------------------------ worker processes

@@ -64,6 +64,9 @@ def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
     assert [c[0] for c in policy.calls] == ["pick"] and policy.calls[0][1] > 100
     assert policy.reach_box is not None  # the robot's reach limits where poses are sampled
     assert (tmp_path / "trial.png").exists()
+    # beside it, the pick's sampled poses over the cloud it saw; no place was sampled
+    assert (tmp_path / "trial_pick_poses.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "trial_place_poses.png").exists()
     refused = run_trial(RefusingPolicy(), "mug", "upright", seed=3)
     assert refused.pick_reason == "policy: no pick model loaded"
 
