@@ -67,17 +67,22 @@ def tiny_pick_checkpoint(folder) -> None:
     save_checkpoint(model, folder / "pick.pt")
 
 
-@pytest.mark.slow
-def test_infer_cli_prints_ranked_poses_and_draws_them(tmp_path, capsys):
-    tiny_pick_checkpoint(tmp_path / "ckpt")
-    table_with_block(np.random.default_rng(1)).save_npz(tmp_path / "scene.npz")
-    common = [
+def infer_argv(tmp_path, checkpoint: str, seed: int) -> list[str]:
+    """``edf infer`` arguments for a scene saved in ``tmp_path`` and a checkpoint folder."""
+    table_with_block(np.random.default_rng(seed)).save_npz(tmp_path / "scene.npz")
+    return [
         "infer",
         "--checkpoint",
-        str(tmp_path / "ckpt"),
+        str(tmp_path / checkpoint),
         "--scene",
         str(tmp_path / "scene.npz"),
     ]
+
+
+@pytest.mark.slow
+def test_infer_cli_prints_ranked_poses_and_draws_them(tmp_path, capsys):
+    tiny_pick_checkpoint(tmp_path / "ckpt")
+    common = infer_argv(tmp_path, "ckpt", seed=1)
     image = tmp_path / "poses.png"
     assert main([*common, "--num", "3", "--seed", "0", "--json", "--image", str(image)]) == 0
     printed = json.loads(capsys.readouterr().out)
@@ -97,13 +102,5 @@ def test_infer_cli_prints_ranked_poses_and_draws_them(tmp_path, capsys):
 
 
 def test_infer_cli_reports_a_missing_checkpoint(tmp_path, capsys):
-    table_with_block(np.random.default_rng(2)).save_npz(tmp_path / "scene.npz")
-    argv = [
-        "infer",
-        "--checkpoint",
-        str(tmp_path / "none"),
-        "--scene",
-        str(tmp_path / "scene.npz"),
-    ]
-    assert main(argv) == 1
+    assert main(infer_argv(tmp_path, "none", seed=2)) == 1
     assert "does not exist" in capsys.readouterr().err
