@@ -30,7 +30,11 @@ GRIPPER_SEGMENTS_M = np.array(
 )
 """(4, 2, 3) line segments of the gripper's outline in its own frame, metres."""
 
-_MAX_SCENE_POINTS = 40_000  # more only slows the drawing: the points overlap at this size
+_MAX_SCENE_POINTS = 20_000  # more only slows the drawing: the points overlap at this size
+# Scene points drawn without antialiasing, in 16 shades per channel: each blended edge
+# pixel is a new colour to the PNG coder (a bowl scene from above: 239 KB antialiased,
+# 21 KB without, 15 KB with the shades), and at this size the eye sees no difference.
+_COLOUR_LEVELS = 16
 _MARGIN_M = 0.12  # scene shown around the drawn poses (and the placed object)
 
 
@@ -56,7 +60,7 @@ def plot_poses(
     path: str | os.PathLike,
     scene: PointCloud,
     poses: np.ndarray,
-    energies: np.ndarray,
+    energies: np.ndarray | None,
     grasp: PointCloud | None = None,
     title: str = "",
     highlight: int = 0,
@@ -67,7 +71,8 @@ def plot_poses(
         path: the PNG to write (its folder must exist).
         scene: the cloud the poses were sampled on (its frame is the poses' frame).
         poses: (K, 4, 4) gripper poses, best first; K >= 1.
-        energies: (K,) their energies: green is the lowest, red the highest.
+        energies: (K,) their energies: green is the lowest, red the highest; None (a
+            ranked list without energies, as a PoseArray): coloured by rank.
         grasp: for place, the grasp cloud in the gripper frame: drawn where the
             highlighted pose puts the held object.
         title: the figure's title.
@@ -82,9 +87,10 @@ def plot_poses(
     import matplotlib.pyplot as plt
 
     poses = np.asarray(poses, dtype=np.float64)
-    energies = np.asarray(energies, dtype=np.float64)
     if poses.ndim != 3 or poses.shape[1:] != (4, 4) or len(poses) == 0:
         raise ValueError(f"poses must have shape (K, 4, 4) with K >= 1, got {poses.shape}")
+    ranked = energies is None
+    energies = np.arange(len(poses), dtype=np.float64) if ranked else np.asarray(energies, float)
     if energies.shape != (len(poses),):
         raise ValueError(f"energies must have shape ({len(poses)},), got {energies.shape}")
     if not 0 <= highlight < len(poses):
@@ -98,14 +104,18 @@ def plot_poses(
     if len(xyz) > _MAX_SCENE_POINTS:  # evenly thinned, the same picture every time
         keep = np.linspace(0, len(xyz) - 1, _MAX_SCENE_POINTS).astype(int)
         xyz, rgb = xyz[keep], rgb[keep]
+    shades = np.round(rgb * (_COLOUR_LEVELS - 1)) / (_COLOUR_LEVELS - 1)
     badness = energy_badness(energies)
     frame = scene.frame_id or "scene frame"
-    figure, axes = plt.subplots(1, 2, figsize=(11, 5.2))
+    figure, axes = plt.subplots(1, 2, figsize=(11, 5.4), layout="constrained")
     views = (((0, 1), "from above"), ((0, 2), "from the side"))
     for axis, ((u, v), name) in zip(axes, views, strict=True):
-        axis.scatter(xyz[:, u], xyz[:, v], c=rgb, s=2, linewidths=0)
+        axis.scatter(xyz[:, u], xyz[:, v], c=shades, s=2, linewidths=0, antialiased=False)
         if held is not None:
-            axis.scatter(held[:, u], held[:, v], c="#d95f02", s=1.5, alpha=0.3, linewidths=0)
+            axis.scatter(
+                held[:, u], held[:, v], c="#d95f02", s=1.5, alpha=0.3, linewidths=0,
+                antialiased=False,
+            )  # fmt: skip
         order = [i for i in range(len(poses) - 1, -1, -1) if i != highlight] + [highlight]
         for index in order:  # the highlighted last: on top
             colour = (badness[index], 1.0 - badness[index], 0.1)
@@ -120,14 +130,17 @@ def plot_poses(
         axis.set_xlabel(f"{'xyz'[u]} (m, {frame})")
         axis.set_ylabel(f"{'xyz'[v]} (m)")
         axis.set_title(name, fontsize=10)
-    caption = f"{len(poses)} poses, energy {energies.min():.2f} (green) to "
-    caption += f"{energies.max():.2f} (red); thick: rank {highlight + 1}"
+    if ranked:
+        caption = f"{len(poses)} poses, ranked from the first (green) to the last (red)"
+    else:
+        caption = f"{len(poses)} poses, energy {energies.min():.2f} (green) to "
+        caption += f"{energies.max():.2f} (red)"
+    caption += f"; thick: rank {highlight + 1}"
     if held is not None:
         caption += ", orange: the held object there"
     title = textwrap.fill(title, 120)  # a failure's reason can be long
     figure.suptitle(f"{title}\n{caption}" if title else caption, fontsize=10)
-    figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=100)
+    figure.savefig(path, dpi=80)
     plt.close(figure)
     return path

@@ -48,7 +48,8 @@ def test_plot_poses_draws_pick_and_place_pictures(tmp_path):
     pick = plot_poses(tmp_path / "pick.png", scene, poses, np.array([1.0, 2.0, 3.0]))
     grasp = PointCloud(rng.normal(0, 0.02, (300, 3)), None, "gripper")
     place = plot_poses(tmp_path / "place.png", scene, poses, np.zeros(3), grasp, "x" * 300, 2)
-    for path in (pick, place):
+    ranked = plot_poses(tmp_path / "ranked.png", scene, poses, None)  # a PoseArray's order
+    for path in (pick, place, ranked):
         assert path.read_bytes()[:8] == PNG_SIGNATURE and path.stat().st_size > 10_000
     with pytest.raises(ValueError, match=r"\(K, 4, 4\)"):
         plot_poses(tmp_path / "bad.png", scene, poses[:0], np.zeros(0))

@@ -17,6 +17,7 @@ from edf_ros.paths import config_path
 from edf_ros.sim.config import SCENARIOS, TASKS, SimConfig
 from edf_ros.sim.episode import Episode
 from edf_ros.sim.tasks import StageResult
+from edf_ros.visualization import plot_poses
 
 __all__ = ["MockRobot", "MockRobotConfig"]
 
@@ -52,6 +53,8 @@ class MockRobot:
         self.episode: Episode | None = None
         self.seed = config.seed
         self.step = 0
+        self.observed: dict[str, PointCloud] = {}  # the clouds last handed out, by kind
+        self.candidates: dict[str, tuple[list[np.ndarray], int]] = {}  # ranked, chosen
         self.reset(config.seed)
 
     @property
@@ -67,13 +70,16 @@ class MockRobot:
             self.seed = seed
         self.episode = Episode(self.config.task, self.config.scenario, self.seed, self.sim_config)
         self.step = 0
+        self.observed, self.candidates = {}, {}
         return self.seed
 
     def scene_cloud(self) -> PointCloud:
-        return self.episode.observe_scene()
+        self.observed["scene"] = self.episode.observe_scene()
+        return self.observed["scene"]
 
     def grasp_cloud(self) -> PointCloud:
-        return self.episode.observe_grasp()
+        self.observed["grasp"] = self.episode.observe_grasp()
+        return self.observed["grasp"]
 
     def pick(self, pose: np.ndarray) -> StageResult:
         if self.holding:
@@ -89,15 +95,34 @@ class MockRobot:
 
     def first_feasible(self, stage: str, poses: list[np.ndarray]) -> np.ndarray:
         """The best-ranked candidate the robot's planner accepts (the first if none is)."""
-        return poses[self.episode.first_feasible_index(stage, poses)]
+        index = self.episode.first_feasible_index(stage, poses)
+        self.candidates[stage] = (list(poses), index)
+        return poses[index]
 
     def _after(self, result: StageResult, stage: str) -> StageResult:
         self.step += 1
         if self.config.image_dir:
-            self.save_image(
-                Path(self.config.image_dir) / f"seed{self.seed}_{self.step}_{stage}.png"
+            path = Path(self.config.image_dir) / f"seed{self.seed}_{self.step}_{stage}.png"
+            self.save_image(path)
+            self.save_candidates_image(
+                path.with_name(f"{path.stem}_candidates.png"), stage, result
             )
+        self.candidates.pop(stage, None)  # a target sent later was not chosen from these
         return result
+
+    def save_candidates_image(self, path: Path, stage: str, result: StageResult) -> Path | None:
+        """The candidates the stage chose from, over the cloud the robot last published,
+        the executed one thick; None if the pose came as a target, not from candidates."""
+        scene = self.observed.get("scene")
+        if stage not in self.candidates or scene is None:
+            return None
+        poses, index = self.candidates[stage]
+        grasp = self.observed.get("grasp") if stage == "place" else None
+        verdict = "ok" if result.success else f"FAILED: {result.reason}"
+        title = f"{self.config.task} seed {self.seed} {stage}, executed rank {index + 1}"
+        return plot_poses(
+            path, scene, np.stack(poses), None, grasp, f"{title}: {verdict}", highlight=index
+        )
 
     def save_image(self, path: Path) -> Path:
         """The first scene camera's view now, as a PNG."""
