@@ -15,6 +15,10 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demos": ("edf_ros.cli.demos", "collect scripted demonstrations in simulation"),
     "sim": ("edf_ros.cli.sim", "look at simulated scenes (edf sim show ...)"),
+    "record-demo": (
+        "edf_ros.cli.record",
+        "one demonstration record from your own robot's clouds and poses",
+    ),
     "train": ("edf_ros.cli.train", "train a task's pick and place models from demonstrations"),
     "infer": ("edf_ros.cli.infer", "ranked pick/place poses for a saved cloud, offline"),
     "eval": ("edf_ros.cli.eval", "success rates of a trained task in simulation"),
