@@ -20,6 +20,7 @@ import multiprocessing
 import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -109,7 +110,12 @@ def run_trial(
             )
             for stage, outcome in (("pick", pick), ("place", place)):
                 if outcome.sampled is not None:
-                    save_poses_image(outcome, image_path, f"{task}/{scenario} seed {seed} {stage}")
+                    path = Path(image_path)
+                    save_poses_image(
+                        outcome,
+                        path.with_name(f"{path.stem}_{stage}_poses.png"),
+                        f"{task}/{scenario} seed {seed} {stage}",
+                    )
     return TrialResult(
         seed,
         bool(pick.success),
@@ -186,19 +192,15 @@ def save_trial_image(episode, path, title: str) -> None:
     plt.close(figure)
 
 
-def save_poses_image(outcome: StageOutcome, image_path, title: str) -> None:
-    """Beside the trial's picture (``trial_<seed>_<stage>_poses.png``): the stage's
-    sampled poses over the cloud the policy saw, the executed one thick."""
-    from pathlib import Path
-
+def save_poses_image(outcome: StageOutcome, path: Path, title: str) -> None:
+    """A stage's sampled poses over the cloud the policy saw, the executed one thick (beside
+    the trial's picture: ``trial_<seed>_<stage>_poses.png``)."""
     from edf_ros.visualization import plot_poses
 
     scene, grasp, candidates, index = outcome.sampled
-    stage = "pick" if grasp is None else "place"
-    path = Path(image_path)
     verdict = "ok" if outcome.success else f"FAIL: {outcome.reason}"
     plot_poses(
-        path.with_name(f"{path.stem}_{stage}_poses.png"),
+        path,
         scene,
         candidates.poses,
         candidates.energies,
