@@ -94,6 +94,12 @@ def test_infer_cli_prints_ranked_poses_and_draws_them(tmp_path, capsys):
     assert main([*common, "--num", "2", "--seed", "0"]) == 0
     table = capsys.readouterr().out
     assert "pick poses in frame 'world'" in table and "timings:" in table
+    # a sensor's PLY file reads as well (frame 'world' unless the file says otherwise)
+    import trimesh
+
+    trimesh.PointCloud(PointCloud.load_npz(tmp_path / "scene.npz").xyz).export(tmp_path / "s.ply")
+    ply = [*common[:-1], str(tmp_path / "s.ply"), "--num", "1", "--json"]
+    assert main(ply) == 0 and json.loads(capsys.readouterr().out)["frame_id"] == "world"
     # no place model in the folder: a message and exit code 1, no picture
     grasp = tmp_path / "grasp.npz"
     PointCloud(np.zeros((10, 3)), None, "gripper").save_npz(grasp)

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import torch
 
-from edf_ros.geometry import PointCloud, PointCloudError, matrix_to_quaternion
+from edf_ros.geometry import PointCloudError, matrix_to_quaternion
+from edf_ros.geometry.cloud_files import load_cloud
 from edf_ros.policy import STAGES, EDFPolicy, PolicyError, load_sampler_config
 from edf_ros.visualization import plot_poses
 
@@ -20,9 +21,11 @@ def parse_args(argv):
         "--checkpoint", required=True, type=Path, help="folder with pick.pt/place.pt"
     )
     parser.add_argument(
-        "--scene", required=True, type=Path, help="scene cloud (.npz), planning frame"
+        "--scene", required=True, type=Path, help="scene cloud (.npz/.ply/.pcd), planning frame"
     )
-    parser.add_argument("--grasp", type=Path, help="grasp cloud (.npz), gripper frame: runs place")
+    parser.add_argument(
+        "--grasp", type=Path, help="grasp cloud (.npz/.ply/.pcd), gripper frame: runs place"
+    )
     parser.add_argument(
         "--task", choices=STAGES, help="default: place if --grasp is given, else pick"
     )
@@ -41,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     stage = args.task or ("place" if args.grasp else "pick")
     try:
         policy = EDFPolicy.from_checkpoint_dir(args.checkpoint, load_sampler_config(args.sampler))
-        scene = PointCloud.load_npz(args.scene)
-        grasp = PointCloud.load_npz(args.grasp) if args.grasp else None
+        scene = load_cloud(args.scene, "")
+        grasp = load_cloud(args.grasp, "") if args.grasp else None
         result = policy.infer(stage, scene, grasp, args.num, args.seed)
         if args.image:
             title = f"edf infer {stage}: {args.checkpoint}, scene {args.scene.name}"
