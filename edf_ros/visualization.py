@@ -85,6 +85,7 @@ def plot_poses(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
 
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 3 or poses.shape[1:] != (4, 4) or len(poses) == 0:
@@ -106,6 +107,7 @@ def plot_poses(
         xyz, rgb = xyz[keep], rgb[keep]
     shades = np.round(rgb * (_COLOUR_LEVELS - 1)) / (_COLOUR_LEVELS - 1)
     badness = energy_badness(energies)
+    colour_of = np.c_[badness, 1.0 - badness, np.full(len(poses), 0.1)]  # green to red
     frame = scene.frame_id or "scene frame"
     figure, axes = plt.subplots(1, 2, figsize=(11, 5.4), layout="constrained")
     views = (((0, 1), "from above"), ((0, 2), "from the side"))
@@ -116,14 +118,14 @@ def plot_poses(
                 held[:, u], held[:, v], c="#d95f02", s=1.5, alpha=0.3, linewidths=0,
                 antialiased=False,
             )  # fmt: skip
-        order = [i for i in range(len(poses) - 1, -1, -1) if i != highlight] + [highlight]
-        for index in order:  # the highlighted last: on top
-            colour = (badness[index], 1.0 - badness[index], 0.1)
-            width, alpha = (3.0, 1.0) if index == highlight else (1.2, 0.7)
-            for start, end in lines[index]:
-                axis.plot(
-                    (start[u], end[u]), (start[v], end[v]), color=colour, lw=width, alpha=alpha
-                )
+        others = [i for i in range(len(poses) - 1, -1, -1) if i != highlight]
+        for group, width, alpha in ((others, 1.2, 0.7), ([highlight], 3.0, 1.0)):
+            # one artist per group, the highlighted drawn last (on top)
+            segments = lines[group][..., [u, v]].reshape(-1, 2, 2)
+            colours = np.repeat(colour_of[group], lines.shape[1], axis=0)
+            axis.add_collection(
+                LineCollection(segments, colors=colours, linewidths=width, alpha=alpha)
+            )
         axis.set_aspect("equal")
         axis.set_xlim(low[u], high[u])
         axis.set_ylim(low[v], high[v])

@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     if problems:
         print("edf record-demo: not written:\n  " + "\n  ".join(problems), file=sys.stderr)
         return 1
-    # the record's frames are fixed names (edf_ros.sim.demos); the files' own are kept in meta
+    # a record's frames are fixed (edf_ros.sim.demos sets them on loading); the files'
+    # own names are kept in meta
     meta = {
         "task": args.task,
         "scenario": "recorded",
@@ -176,10 +177,7 @@ def main(argv: list[str] | None = None) -> int:
             "scene_place": str(args.scene_place),
         },
     }
-    frames = {"scene_pick": "world", "grasp": "gripper", "scene_place": "world"}
-    scene_pick, grasp, scene_place = (
-        PointCloud(clouds[n].xyz, clouds[n].rgb, frames[n]) for n in frames
-    )
+    scene_pick, grasp, scene_place = clouds["scene_pick"], clouds["grasp"], clouds["scene_place"]
     record = DemoRecord(scene_pick, pick_pose, grasp, scene_place, place_pose, meta)
     save_record(record, args.out)
     print(

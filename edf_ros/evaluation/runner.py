@@ -108,9 +108,9 @@ def run_trial(
                 f"pick {'ok' if pick.success else 'FAIL'}, "
                 f"place {'ok' if place.success else 'FAIL'}",
             )
+            path = Path(image_path)
             for stage, outcome in (("pick", pick), ("place", place)):
                 if outcome.sampled is not None:
-                    path = Path(image_path)
                     save_poses_image(
                         outcome,
                         path.with_name(f"{path.stem}_{stage}_poses.png"),

@@ -153,12 +153,11 @@ def test_pick_checks_while_holding_refuse_without_dropping_the_object(ci_config)
     with Episode("mug", "upright", 0, ci_config) as episode:
         grasp = episode.expert_pick_pose("rim")
         assert episode.execute_pick(grasp)
-        held = np.linalg.inv(episode.gripper.pose()) @ episode.world.object_pose("target")
+        held = episode._held_in_gripper()
         assert episode.pick_precheck(grasp) == "already holding an object"
         assert episode.first_feasible_index("pick", [grasp]) == 0
         episode.world.step(episode.world.steps_for(0.5))
-        now = np.linalg.inv(episode.gripper.pose()) @ episode.world.object_pose("target")
-        np.testing.assert_allclose(now, held, atol=1e-3)
+        np.testing.assert_allclose(episode._held_in_gripper(), held, atol=1e-3)
         assert episode.execute_place(episode.expert_place_pose())
 
 
