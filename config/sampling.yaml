@@ -78,6 +78,27 @@ train_mcmc:
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
 
+# Persistent chains for the MCMC training estimator (TrainConfig.mcmc_persistent): each
+# demonstration's chains go on from where its last step left them, so a few short, local
+# steps per step suffice.
+train_mcmc_persistent:
+  num_chains: 64
+  temperature: 1.0
+  mh_steps: 20
+  mh_rotation_std_rad: 0.3
+  mh_translation_std_m: 0.02
+  resample: false
+  langevin_steps: 10
+  langevin_rotation_dt: 0.001
+  langevin_translation_dt: 1.0e-5
+  langevin_max_rotation_step_rad: 0.2
+  langevin_max_translation_step_m: 0.02
+  refine_steps: 0
+  refine_rotation_lr: 0.02
+  refine_translation_lr: 0.002
+  merge_translation_m: 0.01
+  merge_angle_rad: 0.262
+
 # Model-sample negatives of the contrastive training estimator (num_chains is set by
 # train.yaml's negatives.num_model): short chains, cheap, on the current model.
 train_negatives:

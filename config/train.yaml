@@ -5,7 +5,7 @@ pick: &pick
   iterations: 150
   demos_per_iteration: 1
   learning_rate: 0.005
-  estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
+  estimator: contrastive        # or `mcmc`: the paper's estimator (see pick_mcmc below)
   temperature: 1.0
   negatives:
     num_near: 128
@@ -43,7 +43,7 @@ place: &place
   iterations: 150
   demos_per_iteration: 1
   learning_rate: 0.01          # mug place, 11 trials: 0.005 -> 0.2-0.27, 0.01 -> 6/11
-  estimator: contrastive        # or `mcmc`: the paper's estimator, negatives from MCMC only (slow)
+  estimator: contrastive        # or `mcmc`: the paper's estimator (see pick_mcmc below)
   temperature: 1.0
   negatives:
     num_near: 128
@@ -84,3 +84,35 @@ place_plate: &place_plate
 place_plate_average:
   <<: *place_plate
   weight_average_decay: 0.95
+
+# The paper's estimator: loss E(demo) - mean E(negatives), the negatives being the end
+# states of 64 short MCMC chains on the current model (config/sampling.yaml `train_mcmc`:
+# 50 MH and 20 Langevin steps per training step; the paper ran 10,000 and 3,000).
+# Measured on the bowl, 2026-12-17, validation seeds (not the test seeds), `full`:
+# - pick, seeds 300000-300119, the shipped place model after it: picked 116 of 120 and
+#   placed 100, against 117 and 100 for `pick` (contrastive), so either does;
+# - place after expert picks, seeds 300000-300039: 10 of 40 with mcmc_energy_l2 0.01 and
+#   13 with 0.1, against 36 for `place_plate`; without the penalty the energies grew
+#   without bound (3e7 after 150 steps), and the loss with them;
+# - persistent chains (`pick_pcd`): picked 32 of 40 against 38 (seeds 300000-300039);
+# - seconds per step (median of 10, 2 threads, one after another): pick 0.57 (mcmc),
+#   0.47 (persistent), 0.56 (contrastive); place 0.72 (mcmc), 0.77 (contrastive).
+# So the shipped models train with the contrastive estimator.
+# `edf train --train-section pick=pick_mcmc --train-section place=place_mcmc`.
+pick_mcmc: &pick_mcmc
+  <<: *pick
+  estimator: mcmc
+
+# Persistent chains (persistent contrastive divergence): each demonstration's chains go on
+# from where its previous step left them (sampling.yaml `train_mcmc_persistent`: 20 MH and
+# 10 Langevin steps per step), 5% of them restarted at random each time.
+pick_pcd:
+  <<: *pick_mcmc
+  mcmc_sampler: train_mcmc_persistent
+  mcmc_persistent: true
+  mcmc_restart_fraction: 0.05
+
+place_mcmc:
+  <<: *place
+  estimator: mcmc
+  mcmc_energy_l2: 0.01   # keeps the energies' scale bounded (see TrainConfig.mcmc_energy_l2)

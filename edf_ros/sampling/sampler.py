@@ -362,6 +362,7 @@ def sample_poses(
     anchor_body_points: Tensor | None = None,
     start_energy_fn: EnergyFn | None = None,
     anchor_pairs: tuple[Tensor, Tensor] | None = None,
+    initial_poses: Tensor | None = None,
 ) -> SampleResult:
     """Sample poses from exp(-E / T) and return distinct modes, best first.
 
@@ -389,6 +390,9 @@ def sample_poses(
             start puts body point i on scene point i, i drawn at random, instead of drawing
             from ``anchor_points`` and ``anchor_body_points`` apart (place: the model's
             best-matching pairs, :meth:`edf_ros.model.EDFModel.matched_pairs`).
+        initial_poses: (C, 4, 4) chain states to continue from (persistent chains) instead
+            of drawing ``config.num_chains`` starts; translations outside the box are
+            projected into it.
     """
     timings = {}
     start = time.perf_counter()
@@ -396,7 +400,10 @@ def sample_poses(
     has_anchors = anchor_points is not None and len(anchor_points) > 0
     has_pool = start_pool is not None and len(start_pool) > 0
     has_pairs = anchor_pairs is not None and len(anchor_pairs[0]) > 0
-    if config.init_candidates and (has_anchors or has_pool or has_pairs):
+    if initial_poses is not None:
+        poses = initial_poses.to(dtype).clone()
+        poses[:, :3, 3] = box.project(poses[:, :3, 3])
+    elif config.init_candidates and (has_anchors or has_pool or has_pairs):
         poses = _importance_start(
             start_energy_fn or energy_fn,
             config,

@@ -103,6 +103,16 @@ class TrainConfig:
     """Negative poses of the contrastive estimator."""
     mcmc_sampler: str = "train_mcmc"
     """Section of config/sampling.yaml for the MCMC estimator's short-run chains."""
+    mcmc_energy_l2: float = 0.0
+    """MCMC only: add this times (E(demo)^2 + mean E(negatives)^2) to the loss. The MCMC
+    loss E(demo) - mean E(negatives) is unbounded below: without a check on the energies'
+    scale it can grow them without end (Du and Mordatch, 2019, regularise the same way)."""
+    mcmc_persistent: bool = False
+    """MCMC only: keep each demonstration's chains from one step to the next and continue
+    them (persistent contrastive divergence) instead of starting short runs afresh."""
+    mcmc_restart_fraction: float = 0.05
+    """Persistent chains only: the share of chains restarted uniformly over the box at each
+    step, so that the chains keep exploring instead of settling in one mode for good."""
     point_jitter_voxels: float = 0.1
     """Gaussian jitter of every point, in units of the stage's voxel size (paper: 0.1)."""
     colour_jitter: float = 0.03
@@ -136,5 +146,11 @@ class TrainConfig:
             raise ValueError("jitter scales must be >= 0")
         if not self.demo_energy_weight >= 0:
             raise ValueError(f"demo_energy_weight must be >= 0, got {self.demo_energy_weight!r}")
+        if not self.mcmc_energy_l2 >= 0:
+            raise ValueError(f"mcmc_energy_l2 must be >= 0, got {self.mcmc_energy_l2!r}")
+        if not 0 <= self.mcmc_restart_fraction <= 1:
+            raise ValueError(
+                f"mcmc_restart_fraction must be in [0, 1], got {self.mcmc_restart_fraction!r}"
+            )
         if not math.isfinite(self.learning_rate):
             raise ValueError("learning_rate must be finite")

@@ -8,7 +8,9 @@ poses over the scene). This estimates the same gradient as the paper's
 self-normalized sum over proposal samples; no MCMC runs inside the loop, which
 is what takes the reference code hours. The paper's estimator (negatives from
 short-run MCMC chains of the current model) stays available as
-``estimator: mcmc``.
+``estimator: mcmc``, with persistent chains (``mcmc_persistent``) and a penalty
+on the energies' scale (``mcmc_energy_l2``); config/train.yaml's ``pick_mcmc``
+notes what it measured against the default.
 
 Outputs in ``out_dir``: ``<stage>.pt`` (checkpoint with config and hash),
 ``<stage>_state.pt`` (resumable optimizer state), ``<stage>_log.jsonl`` (one
@@ -77,6 +79,8 @@ class _StageRun:
         self.model, self.examples, self.config = model, list(examples), config
         self.out_dir, self.stage, self.mcmc_sampler = Path(out_dir), stage, mcmc_sampler
         self.negative_sampler = negative_sampler
+        # persistent MCMC chains (config.mcmc_persistent): final poses per example index
+        self.chains: dict[int, torch.Tensor] = {}
         self.optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
         # the moving average of the weights (config.weight_average_decay), by parameter name
         self.average = (
@@ -112,6 +116,7 @@ class _StageRun:
         self.optimizer.load_state_dict(state["optimizer"])
         if self.average is not None:
             self.average = {name: value.clone() for name, value in state["average"].items()}
+        self.chains = {int(key): value for key, value in state.get("chains", {}).items()}
         self._truncate_log(state["iteration"])
         return int(state["iteration"])
 
@@ -158,6 +163,8 @@ class _StageRun:
         }
         if self.average is not None:
             state["average"] = self.average
+        if self.chains:
+            state["chains"] = {str(key): value for key, value in self.chains.items()}
         _atomic_torch_save(state, self.paths["state"])
         plot_curve(self.paths["log"], self.paths["curve"], self.stage)
 
@@ -189,8 +196,8 @@ class _StageRun:
         )
         return scene, scene_encoding, model.encode_grasp_points(grasp.xyz, grasp.rgb)
 
-    def _loss(self, example, rng, generator):
-        cfg, model = self.config, self.model
+    def _loss(self, index, rng, generator):
+        cfg, model, example = self.config, self.model, self.examples[index]
         scene, scene_encoding, grasp_encoding = self._encode(example, rng)
         demo = torch.as_tensor(example.pose, dtype=model.dtype)
         grasp_xyz = example.grasp.xyz if model.config.mode == "place" else None
@@ -208,20 +215,40 @@ class _StageRun:
                 )
             negatives = torch.cat(parts)
         else:
+            initial = self._persistent_starts(index, box, generator, model.dtype)
             negatives = self._model_negatives(
-                box, scene_encoding, grasp_encoding, generator, self.mcmc_sampler
+                box, scene_encoding, grasp_encoding, generator, self.mcmc_sampler, initial
             )
+            if cfg.mcmc_persistent:
+                self.chains[index] = negatives
         energies = model.energy(torch.cat((demo[None], negatives)), scene_encoding, grasp_encoding)
         if cfg.estimator == "contrastive":
             logits = -energies / cfg.temperature
             loss = -torch.log_softmax(logits, dim=0)[0] + cfg.demo_energy_weight * energies[0]
         else:
             loss = energies[0] - energies[1:].mean()
+            if cfg.mcmc_energy_l2:
+                scale = energies[0] ** 2 + energies[1:].square().mean()
+                loss = loss + cfg.mcmc_energy_l2 * scale
         rank = (energies[1:] < energies[0]).double().mean().item()
         return loss, energies[0].item(), energies[1:].mean().item(), rank
 
-    def _model_negatives(self, box, scene_encoding, grasp_encoding, generator, sampler):
-        """Final states of short-run chains on the current model (no gradient to it)."""
+    def _persistent_starts(self, index, box, generator, dtype):
+        """This example's chains from its last step, a share restarted (None: start afresh)."""
+        chains = self.chains.get(index) if self.config.mcmc_persistent else None
+        if chains is None:
+            return None
+        restart = torch.rand(len(chains), generator=generator) < self.config.mcmc_restart_fraction
+        chains = chains.clone()
+        low, high = (torch.as_tensor(corner, dtype=dtype) for corner in box)
+        chains[restart] = random_transform(int(restart.sum()), low, high, generator, dtype)
+        return chains
+
+    def _model_negatives(
+        self, box, scene_encoding, grasp_encoding, generator, sampler, initial_poses=None
+    ):
+        """Final states of chains on the current model (no gradient to it): short runs, or
+        continued from ``initial_poses`` (persistent chains)."""
         frozen_scene = SceneEncoding(key=scene_encoding.key.detached())
         frozen_grasp = GraspEncoding(
             grasp_encoding.query_points_cm.detach(),
@@ -234,7 +261,7 @@ class _StageRun:
 
         low, high = box
         pool = None
-        if self.config.negatives.model_aligned_starts:
+        if initial_poses is None and self.config.negatives.model_aligned_starts:
             with torch.no_grad():
                 pool = self.model.start_pool(
                     frozen_scene,
@@ -253,6 +280,7 @@ class _StageRun:
             anchor_points=frozen_scene.points_m,
             start_pool=pool,
             anchor_body_points=frozen_grasp.query_points_m if place else None,
+            initial_poses=initial_poses,
         )
         return result.chain_poses.detach()
 
@@ -305,9 +333,7 @@ class _StageRun:
         self.optimizer.zero_grad()
         totals = np.zeros(4)
         for index in chosen:
-            loss, demo_energy, negative_energy, rank = self._loss(
-                self.examples[index], rng, generator
-            )
+            loss, demo_energy, negative_energy, rank = self._loss(int(index), rng, generator)
             (loss / len(chosen)).backward()
             totals += (loss.item(), demo_energy, negative_energy, rank)
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), 10.0)

@@ -282,6 +282,34 @@ def test_chains_never_leave_the_translation_box(generator):
     assert translation[:, 0].max() > 0.09  # pushed against the face nearest the minimum
 
 
+def test_chains_continue_from_given_poses(generator):
+    """``initial_poses`` (persistent chains): no fresh starts; a translation outside the box
+    is projected onto it, and the chains then move as usual."""
+    energy = concentrated_energy(
+        torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64), 5.0, 0.05
+    )
+    initial = random_transform(6, (-0.1,) * 3, (0.1,) * 3, generator, torch.float64)
+    initial[0, :3, 3] = torch.tensor([0.3, 0.0, -0.05], dtype=torch.float64)
+    still = SamplerConfig(
+        num_chains=64, mh_steps=0, langevin_steps=0, refine_steps=0, resample=False
+    )
+    result = sample_poses(
+        energy, still, (-0.1,) * 3, (0.1,) * 3, generator, dtype=torch.float64,
+        initial_poses=initial,
+    )  # fmt: skip
+    assert result.chain_poses.shape == (6, 4, 4)  # as many chains as given, not num_chains
+    expected = initial.clone()
+    expected[0, 0, 3] = 0.1
+    torch.testing.assert_close(result.chain_poses, expected, rtol=0, atol=1e-12)
+    moving = dataclasses.replace(still, mh_steps=20, langevin_steps=10)
+    moved = sample_poses(
+        energy, moving, (-0.1,) * 3, (0.1,) * 3, generator, dtype=torch.float64,
+        initial_poses=initial,
+    ).chain_poses  # fmt: skip
+    assert not torch.allclose(moved, expected)
+    assert energy(moved).mean() < energy(expected).mean()
+
+
 def test_anchored_start_puts_chains_at_low_energy_points(generator):
     """Importance-resampled starts: chains begin at the observed points where E is low."""
     rotation0 = random_rotation(1, generator, torch.float64)[0]

@@ -102,7 +102,7 @@ def test_interrupted_training_resumes_where_it_stopped(examples, tmp_path):
     assert [json.loads(line)["iteration"] for line in lines] == list(range(1, 7))
 
 
-def _train_until(model, examples, config, out_dir, stop_after):
+def _train_until(model, examples, config, out_dir, stop_after, mcmc_sampler=None):
     """Run training but raise (like a kill) right after iteration ``stop_after`` is saved."""
     from edf_ros.training import trainer
 
@@ -116,7 +116,7 @@ def _train_until(model, examples, config, out_dir, stop_after):
     trainer._StageRun.save = save_then_die
     try:
         with pytest.raises(KeyboardInterrupt):
-            train_stage(model, examples, config, out_dir, "pick", progress=False)
+            train_stage(model, examples, config, out_dir, "pick", mcmc_sampler, progress=False)
     finally:
         trainer._StageRun.save = original
 
@@ -230,3 +230,98 @@ def test_every_shipped_training_section_loads_and_the_averaged_ones_differ_only_
     for averaged, base in (("place_average", "place"), ("place_plate_average", "place_plate")):
         assert sections[averaged].weight_average_decay > 0
         assert dataclasses.replace(sections[averaged], weight_average_decay=0.0) == sections[base]
+    # the paper's estimator: the same recipe, only the estimator (and its settings) changed
+    assert dataclasses.replace(sections["pick_mcmc"], estimator="contrastive") == sections["pick"]
+    place_mcmc = sections["place_mcmc"]
+    assert place_mcmc.mcmc_energy_l2 > 0
+    plain = dataclasses.replace(place_mcmc, estimator="contrastive", mcmc_energy_l2=0.0)
+    assert plain == sections["place"]
+    assert sections["pick_pcd"].mcmc_persistent and not sections["pick_mcmc"].mcmc_persistent
+
+
+def tiny_chains(**overrides):
+    from edf_ros.sampling import SamplerConfig
+
+    settings = dict(num_chains=16, mh_steps=8, langevin_steps=4, refine_steps=0, resample=False)
+    return SamplerConfig(**{**settings, **overrides})
+
+
+@pytest.mark.slow
+def test_mcmc_estimator_lowers_demo_energy(examples, tmp_path):
+    """The paper's estimator (negatives from the current model's chains) learns the demo."""
+    torch.manual_seed(0)
+    model = EDFModel(small_model_config())
+    before = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+    config = TrainConfig(
+        iterations=40, demos_per_iteration=2, learning_rate=1e-2, estimator="mcmc",
+        mcmc_energy_l2=0.01,
+    )  # fmt: skip
+    train_stage(model, examples, config, tmp_path, "pick", tiny_chains(), progress=False)
+    after = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+    print("demo rank before", before, "after", after)
+    assert after < 0.05 and after < before, (before, after)
+
+
+def test_mcmc_energy_l2_penalises_the_energies_scale(examples, tmp_path):
+    """Same seeds, one step: the first loss (before any update) grows by
+    l2 x (E(demo)^2 + mean E(negatives)^2), at least l2 x (E(demo)^2 + mean E(negatives)^2)
+    by Jensen, the mean being logged."""
+    first = {}
+    for l2 in (0.0, 0.5):
+        torch.manual_seed(0)
+        config = TrainConfig(
+            iterations=1, demos_per_iteration=1, estimator="mcmc", mcmc_energy_l2=l2
+        )
+        model = EDFModel(small_model_config())
+        first[l2] = train_stage(
+            model, examples, config, tmp_path / str(l2), "pick", tiny_chains(), progress=False
+        )[0]
+    plain, penalised = first[0.0], first[0.5]
+    assert penalised["demo_energy"] == pytest.approx(plain["demo_energy"], rel=1e-6)
+    assert penalised["negative_energy"] == pytest.approx(plain["negative_energy"], rel=1e-6)
+    assert plain["loss"] == pytest.approx(plain["demo_energy"] - plain["negative_energy"])
+    jensen = 0.5 * (plain["demo_energy"] ** 2 + plain["negative_energy"] ** 2)
+    assert penalised["loss"] - plain["loss"] >= jensen * (1 - 1e-5)
+    with pytest.raises(ValueError, match="mcmc_energy_l2"):
+        TrainConfig(mcmc_energy_l2=-0.1)
+    with pytest.raises(ValueError, match="mcmc_restart_fraction"):
+        TrainConfig(mcmc_restart_fraction=1.5)
+
+
+def test_persistent_chains_go_on_from_their_last_step_and_resume(examples, tmp_path, monkeypatch):
+    """mcmc_persistent: an example's chains start where its previous step left them (all of
+    them with no restarts); they are part of the training state, so a run killed and
+    started again continues as if never stopped."""
+    from edf_ros.training import trainer
+
+    calls = []
+    original = trainer.sample_poses
+
+    def recording(*args, **kwargs):
+        result = original(*args, **kwargs)
+        calls.append((kwargs.get("initial_poses"), result.chain_poses.clone()))
+        return result
+
+    monkeypatch.setattr(trainer, "sample_poses", recording)
+    config = TrainConfig(
+        iterations=4, demos_per_iteration=2, checkpoint_every=2, estimator="mcmc",
+        mcmc_persistent=True, mcmc_restart_fraction=0.0,
+    )  # fmt: skip
+    torch.manual_seed(0)
+    full = EDFModel(small_model_config())
+    train_stage(full, examples[:1], config, tmp_path / "full", "pick", tiny_chains(), False)
+    assert len(calls) == 4 and calls[0][0] is None
+    for (_, previous_end), (start, _) in zip(calls[:-1], calls[1:], strict=True):
+        assert torch.equal(start, previous_end)
+    monkeypatch.undo()
+
+    torch.manual_seed(0)
+    first = EDFModel(small_model_config())
+    run_dir = tmp_path / "resumed"
+    _train_until(first, examples[:1], config, run_dir, 2, tiny_chains())
+    assert "chains" in torch.load(run_dir / "pick_state.pt", weights_only=True)
+    torch.manual_seed(123)
+    second = EDFModel(small_model_config())
+    train_stage(second, examples[:1], config, run_dir, "pick", tiny_chains(), progress=False)
+    for key, value in full.state_dict().items():
+        assert torch.allclose(second.state_dict()[key], value, atol=1e-6), key
