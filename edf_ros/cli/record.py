@@ -23,13 +23,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from edf_ros.geometry import PointCloud, PointCloudError
+from edf_ros.demonstrations import DemoRecord, check_demonstration, save_record
+from edf_ros.geometry import PointCloudError
 from edf_ros.geometry.cloud_files import load_cloud
 
-__all__ = ["check_demonstration", "parse_pose"]
+__all__ = ["parse_pose"]
 
 
 def parse_pose(text: str) -> np.ndarray:
@@ -69,47 +69,6 @@ def parse_pose(text: str) -> np.ndarray:
     return pose
 
 
-def _gap(points: np.ndarray, cloud: PointCloud) -> float:
-    """Distance from the nearest of ``points`` to the nearest point of ``cloud``."""
-    return float(cKDTree(cloud.xyz).query(points)[0].min())
-
-
-def check_demonstration(
-    scene_pick: PointCloud,
-    pick_pose: np.ndarray,
-    grasp: PointCloud,
-    scene_place: PointCloud,
-    place_pose: np.ndarray,
-    max_gap_m: float,
-) -> list[str]:
-    """What looks wrong with a demonstration, as messages (empty: it is consistent)."""
-    named = (("pick scene", scene_pick), ("grasp", grasp), ("place scene", scene_place))
-    problems = [f"the {name} cloud is empty" for name, cloud in named if cloud.is_empty]
-    if problems:
-        return problems
-    gripper = pick_pose[:3, 3][None]
-    gap = _gap(gripper, scene_pick)
-    if gap > max_gap_m:
-        problems.append(
-            f"at the pick pose the gripper is {gap:.3f} m from the nearest pick-scene point "
-            f"(more than {max_gap_m} m): is the pose in the scene cloud's frame?"
-        )
-    gap = _gap(np.zeros((1, 3)), grasp)
-    if gap > max_gap_m:
-        problems.append(
-            f"the grasp cloud's nearest point is {gap:.3f} m from the gripper origin (more "
-            f"than {max_gap_m} m): is it in the gripper frame?"
-        )
-    held = grasp.transformed(place_pose).xyz
-    gap = _gap(held, scene_place)
-    if gap > max_gap_m:
-        problems.append(
-            f"at the place pose the held object is {gap:.3f} m from the nearest place-scene "
-            f"point (more than {max_gap_m} m): is the pose in the scene cloud's frame?"
-        )
-    return problems
-
-
 def parse_args(argv):
     parser = argparse.ArgumentParser(
         prog="edf record-demo",
@@ -134,8 +93,6 @@ def parse_args(argv):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from edf_ros.sim.demos import DemoRecord, save_record
-
     args = parse_args(argv)
     if args.out.suffix != ".npz":
         print(f"edf record-demo: --out must end in .npz, got {args.out}", file=sys.stderr)
@@ -163,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     if problems:
         print("edf record-demo: not written:\n  " + "\n  ".join(problems), file=sys.stderr)
         return 1
-    # a record's frames are fixed (edf_ros.sim.demos sets them on loading); the files'
+    # a record's frames are fixed (edf_ros.demonstrations sets them on loading); the files'
     # own names are kept in meta
     meta = {
         "task": args.task,

@@ -25,7 +25,7 @@ def stage_examples(records, stage: str) -> list[StageExample]:
 
 
 def load_records(demo_dir: Path, task: str):
-    from edf_ros.sim.demos import RecordError, load_record
+    from edf_ros.demonstrations import RecordError, load_record
 
     paths = sorted(demo_dir.glob("*.npz"))
     if not paths:

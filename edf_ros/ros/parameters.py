@@ -43,15 +43,17 @@ def _ros_default(value: Any, annotation: Any) -> Any:
     return value
 
 
-def _declare(node: Node, cls: type, prefix: str) -> dict[str, Any]:
+def _declare(node: Node, cls: type, prefix: str, defaults: Any = None) -> dict[str, Any]:
+    """Declare ``cls``'s fields; ``defaults`` is the instance holding their defaults (a
+    nested field's default is its parent's, which may differ from ``cls()``)."""
     hints = typing.get_type_hints(cls)
-    defaults = cls()
+    defaults = cls() if defaults is None else defaults
     values: dict[str, Any] = {}
     for field in dataclasses.fields(cls):
         name, default = field.name, getattr(defaults, field.name)
         annotation = hints[name]
         if dataclasses.is_dataclass(annotation):
-            values[name] = _declare(node, annotation, f"{prefix}{name}.")
+            values[name] = _declare(node, annotation, f"{prefix}{name}.", default)
             continue
         value = node.declare_parameter(prefix + name, _ros_default(default, annotation)).value
         if value is None:  # declared by type only, no value given: the dataclass default
