@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from edf_ros.demonstrations import DemoRecorder, RecordError, RecorderConfig, load_record
+from edf_ros.demonstrations import DemoRecorder, RecorderConfig, RecordError, load_record
 from edf_ros.geometry import PointCloud
 from edf_ros.perception import PerceptionError
 
