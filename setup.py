@@ -31,6 +31,7 @@ setup(
             "perception_node = edf_ros.ros.perception_node:main",
             "infer_node = edf_ros.ros.infer_node:main",
             "mock_robot_node = edf_ros.ros.mock_robot_node:main",
+            "record_node = edf_ros.ros.record_node:main",
         ],
     },
 )

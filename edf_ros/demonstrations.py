@@ -266,7 +266,7 @@ class DemoRecorder:
             raise ValueError(f"{part!r} is not a cloud of a demonstration")
         processed = (self.processor.grasp if part == "grasp" else self.processor.scene)(cloud)
         self.parts[part] = processed
-        return f"{part}: {len(processed)} points in '{processed.frame_id}'"
+        return f"{part}: {len(processed)} of {len(cloud)} points in '{processed.frame_id}'"
 
     def capture_pose(self, part: str, pose: np.ndarray, frame_id: str) -> str:
         """Take the gripper pose ``T_planning_gripper (4, 4)`` as ``part`` (pick_pose or
