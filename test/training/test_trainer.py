@@ -49,19 +49,30 @@ def demo_rank(model, example, generator):
     return (energies[1:] < energies[0]).float().mean().item()
 
 
-@pytest.mark.slow
-def test_tiny_training_lowers_demo_energy_and_round_trips(examples, tmp_path):
+def mean_demo_rank(model, examples):
+    return np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+
+
+def train_and_check_the_demo_ranks_first(examples, config, out_dir, mcmc_sampler=None):
+    """Train a fresh small pick model: after it, fewer than 5% of random poses may score
+    below the demo, and fewer than before. Returns the model and the log."""
     torch.manual_seed(0)
     model = EDFModel(small_model_config())
-    before = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
+    before = mean_demo_rank(model, examples)
+    log = train_stage(model, examples, config, out_dir, "pick", mcmc_sampler, progress=False)
+    after = mean_demo_rank(model, examples)
+    print("demo rank before", before, "after", after)
+    assert after < 0.05 and after < before, (before, after)
+    return model, log
+
+
+@pytest.mark.slow
+def test_tiny_training_lowers_demo_energy_and_round_trips(examples, tmp_path):
     config = TrainConfig(
         iterations=40, demos_per_iteration=2, learning_rate=1e-2, checkpoint_every=20,
         negatives=NegativeConfig(num_near=48, num_far=48),
     )  # fmt: skip
-    log = train_stage(model, examples, config, tmp_path, "pick", progress=False)
-    after = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
-    print("demo rank before", before, "after", after)
-    assert after < 0.05 and after < before, (before, after)
+    model, log = train_and_check_the_demo_ranks_first(examples, config, tmp_path)
     assert [r["iteration"] for r in log] == list(range(1, 41))
     assert np.mean([r["loss"] for r in log[-10:]]) < np.mean([r["loss"] for r in log[:10]])
     for name in (
@@ -239,27 +250,23 @@ def test_every_shipped_training_section_loads_and_the_averaged_ones_differ_only_
     assert sections["pick_pcd"].mcmc_persistent and not sections["pick_mcmc"].mcmc_persistent
 
 
-def tiny_chains(**overrides):
+def tiny_chains():
+    """A short-run schedule for the MCMC estimator's chains."""
     from edf_ros.sampling import SamplerConfig
 
-    settings = dict(num_chains=16, mh_steps=8, langevin_steps=4, refine_steps=0, resample=False)
-    return SamplerConfig(**{**settings, **overrides})
+    return SamplerConfig(
+        num_chains=16, mh_steps=8, langevin_steps=4, refine_steps=0, resample=False
+    )
 
 
 @pytest.mark.slow
 def test_mcmc_estimator_lowers_demo_energy(examples, tmp_path):
     """The paper's estimator (negatives from the current model's chains) learns the demo."""
-    torch.manual_seed(0)
-    model = EDFModel(small_model_config())
-    before = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
     config = TrainConfig(
         iterations=40, demos_per_iteration=2, learning_rate=1e-2, estimator="mcmc",
         mcmc_energy_l2=0.01,
     )  # fmt: skip
-    train_stage(model, examples, config, tmp_path, "pick", tiny_chains(), progress=False)
-    after = np.mean([demo_rank(model, e, torch.Generator().manual_seed(1)) for e in examples])
-    print("demo rank before", before, "after", after)
-    assert after < 0.05 and after < before, (before, after)
+    train_and_check_the_demo_ranks_first(examples, config, tmp_path, tiny_chains())
 
 
 def test_mcmc_energy_l2_penalises_the_energies_scale(examples, tmp_path):
