@@ -146,6 +146,8 @@ class TrainConfig:
             raise ValueError("jitter scales must be >= 0")
         if not self.demo_energy_weight >= 0:
             raise ValueError(f"demo_energy_weight must be >= 0, got {self.demo_energy_weight!r}")
+        if self.estimator != "mcmc" and (self.mcmc_persistent or self.mcmc_energy_l2):
+            raise ValueError("mcmc_persistent and mcmc_energy_l2 apply to estimator 'mcmc' only")
         if not self.mcmc_energy_l2 >= 0:
             raise ValueError(f"mcmc_energy_l2 must be >= 0, got {self.mcmc_energy_l2!r}")
         if not 0 <= self.mcmc_restart_fraction <= 1:

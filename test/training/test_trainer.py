@@ -290,9 +290,11 @@ def test_mcmc_energy_l2_penalises_the_energies_scale(examples, tmp_path):
     jensen = 0.5 * (plain["demo_energy"] ** 2 + plain["negative_energy"] ** 2)
     assert penalised["loss"] - plain["loss"] >= jensen * (1 - 1e-5)
     with pytest.raises(ValueError, match="mcmc_energy_l2"):
-        TrainConfig(mcmc_energy_l2=-0.1)
+        TrainConfig(estimator="mcmc", mcmc_energy_l2=-0.1)
     with pytest.raises(ValueError, match="mcmc_restart_fraction"):
         TrainConfig(mcmc_restart_fraction=1.5)
+    with pytest.raises(ValueError, match="estimator 'mcmc' only"):
+        TrainConfig(mcmc_persistent=True)  # the contrastive estimator runs no chains
 
 
 def test_persistent_chains_go_on_from_their_last_step_and_resume(examples, tmp_path, monkeypatch):
