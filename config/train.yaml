@@ -95,6 +95,8 @@ place_plate_average:
 #   13 with 0.1, against 36 for `place_plate`; without the penalty the energies grew
 #   without bound (3e7 after 150 steps), and the loss with them;
 # - persistent chains (`pick_pcd`): picked 32 of 40 against 38 (seeds 300000-300039);
+# - bottle pick (`full`, seeds 300000-300039, where picks among distractors fail): 24 of
+#   40 (mcmc) and 25 (persistent) against 27;
 # - seconds per step (median of 10, 2 threads, one after another): pick 0.57 (mcmc),
 #   0.47 (persistent), 0.56 (contrastive); place 0.72 (mcmc), 0.77 (contrastive).
 # So the shipped models train with the contrastive estimator.
