@@ -9,9 +9,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["PAPER", "report_name", "write_tables"]
+__all__ = ["PAPER", "plot_tables", "report_name", "write_tables"]
 
 SCENARIOS = ("upright", "pose", "instance", "distractor", "full")
+TARGET = 0.97  # the project's goal for `full` (the paper reached 0.95)
 TASKS = ("mug", "bowl", "bottle")
 DEMO_MODES = ("fixed", "rim", "rim_or_handle")
 
@@ -105,6 +106,77 @@ def write_tables(reports: Path) -> str:
         lines.append(
             f"| {mode} | {_ours(_summary(reports, report_name('mug', 'full', 'edf', mode)))} |"
         )
+    plot_tables(reports, reports / "tables.png")
+    lines += ["", "![Tables II-IV as bars](tables.png)"]
     text = "\n".join(lines) + "\n"
     (reports / "tables.md").write_text(text)
     return text
+
+
+def _bars(axis, groups, series, reports, paper=None, ticks=None):
+    """Grouped bars of total success with their 95% intervals; ``series`` maps a label to
+    ``cell(group) -> report name``; ``paper(label, group)`` the published value or None;
+    ``ticks`` the groups' names on the axis. A cell not run is marked, not drawn as zero."""
+    width = 0.8 / len(series)
+    for index, (label, cell) in enumerate(series.items()):
+        for position, group in enumerate(groups):
+            x = position + (index - (len(series) - 1) / 2) * width
+            summary = _summary(reports, cell(group))
+            colour = f"C{index}"
+            if summary is None:
+                axis.text(x, 0.02, "not run", rotation=90, ha="center", va="bottom", fontsize=7)
+            else:
+                total = summary["total"]
+                low, high = total["ci95"]
+                axis.bar(x, total["rate"], width * 0.9, color=colour, label=label)
+                axis.errorbar(
+                    x, total["rate"], [[total["rate"] - low], [high - total["rate"]]],
+                    color="black", capsize=2, lw=0.8,
+                )  # fmt: skip
+            published = paper(label, group) if paper else None
+            if published is not None:
+                axis.plot(x, published, marker="_", ms=14, mew=2, color="black")
+    handles, labels = axis.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    axis.legend(unique.values(), unique.keys(), fontsize=7, loc="lower left")
+    axis.set_xticks(range(len(groups)), ticks or groups, fontsize=8)
+    axis.set_ylim(0, 1.05)
+    axis.axhline(TARGET, color="grey", ls="--", lw=0.8)
+
+
+def plot_tables(reports: Path, path: Path) -> Path:
+    """Tables II-IV as bar charts (total success, 95% intervals, the paper's figures as
+    black ticks where we have them, the 0.97 goal dashed), one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [5, 3, 1.8]})
+    table_ii = {task: (lambda s, t=task: report_name(t, s)) for task in TASKS}
+    _bars(
+        axes[0], SCENARIOS, table_ii, reports,
+        lambda task, scenario: PAPER.get(("edf", scenario), {}).get(task),
+    )  # fmt: skip
+    axes[0].set(title="Table II: scenarios x tasks", ylabel="total success")
+    table_iii = {
+        "EDF": lambda task: report_name(task, "full"),
+        "type-0": lambda task: report_name(task, "full", "type0"),
+    }
+    variants = {"EDF": "edf", "type-0": "type0"}
+    _bars(
+        axes[1], TASKS, table_iii, reports,
+        lambda label, task: PAPER.get((variants[label], "full"), {}).get(task),
+    )  # fmt: skip
+    axes[1].set_title("Table III: EDF vs type-0 (full)")
+    table_iv = {"mug": lambda mode: report_name("mug", "full", "edf", mode)}
+    _bars(axes[2], DEMO_MODES, table_iv, reports, ticks=[m.replace("_", " ") for m in DEMO_MODES])
+    axes[2].set_title("Table IV: mug demos (full)")
+    figure.text(
+        0.99, 0.01, "ours: bars with 95% intervals; paper: black ticks; goal 0.97: dashed",
+        ha="right", fontsize=7,
+    )  # fmt: skip
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+    return path

@@ -207,6 +207,9 @@ def test_tables_print_ours_beside_the_papers_and_say_what_was_not_run(tmp_path):
     assert "0.50 [" in full_row and "n = 2" in full_row and "0.95" in full_row  # ours, paper
     assert "not run" in full_row  # bowl and bottle were not evaluated
     assert "0.40 s / 0.60 s" in text and (tmp_path / "tables.md").exists()
+    # the same tables as bars, beside the markdown that shows them
+    assert "![Tables II-IV as bars](tables.png)" in text
+    assert (tmp_path / "tables.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_eval_with_an_unloadable_checkpoint_fails_fast_with_the_reason(tmp_path):
