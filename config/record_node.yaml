@@ -6,6 +6,8 @@ record_node:
     max_gap_m: 0.05           # frame checks before writing (see check_demonstration)
     input_qos: sensor_data    # clouds: sensor_data | reliable | latched
     pose_qos: reliable        # gripper_pose
+    max_message_age_s: 2.0    # refuse a capture whose latest message is older (a source that
+                              # stopped); 0: no limit (latched, one-shot publishers)
     perception:               # frames, crop boxes, voxels of the recorded clouds
       planning_frame: world
       gripper_frame: gripper

@@ -14,13 +14,15 @@ demonstration happens:
 - ``~/save``: checks the five parts for frame mix-ups and writes the record to
   ``out_dir`` (never over another); ``~/discard`` forgets the parts.
 
-Every answer says what was taken or why not; a bad message is refused, never
-recorded, and never stops the node.
+Every answer says what was taken or why not; a bad message, or one older than
+``max_message_age_s`` (its source may have stopped; 0 for latched, one-shot
+sources), is refused, never recorded, and never stops the node.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -52,7 +54,9 @@ class RecordNode(Node):
         self.recorder = DemoRecorder(self.config)
         input_qos = qos_by_name(self.declare_parameter("input_qos", "sensor_data").value)
         pose_qos = qos_by_name(self.declare_parameter("pose_qos", "reliable").value)
-        self.latest: dict[str, PointCloud2 | PoseStamped] = {}
+        # a streaming source that stopped leaves its last message behind: refuse it
+        self.max_age_s = float(self.declare_parameter("max_message_age_s", 2.0).value)
+        self.latest: dict[str, tuple[float, PointCloud2 | PoseStamped]] = {}
         for kind, topic, qos in (
             (PointCloud2, "scene_cloud_raw", input_qos),
             (PointCloud2, "grasp_cloud_raw", input_qos),
@@ -70,12 +74,20 @@ class RecordNode(Node):
         )
 
     def _keep(self, topic: str, msg) -> None:
-        self.latest[topic] = msg
+        self.latest[topic] = (time.monotonic(), msg)
 
     def on_capture(self, part: str, topic: str, response):
-        msg = self.latest.get(topic)
-        if msg is None:
+        if topic not in self.latest:
             return self._answer(response, False, f"{part}: nothing received on {topic} yet")
+        received, msg = self.latest[topic]
+        age = time.monotonic() - received
+        if self.max_age_s > 0 and age > self.max_age_s:
+            return self._answer(
+                response,
+                False,
+                f"{part}: the latest message on {topic} arrived {age:.1f} s ago "
+                f"(max_message_age_s {self.max_age_s:g}): has its source stopped?",
+            )
         try:
             if isinstance(msg, PoseStamped):
                 pose = pose_msg_to_transform(msg.pose)

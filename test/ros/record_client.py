@@ -75,6 +75,8 @@ def main(folder: Path) -> int:
     call(node, clients, "capture_place_pose", "'camera_link'")
     call(node, clients, "capture_place_pose", publish_pose("place_pose"))
     call(node, clients, "save")
+    time.sleep(1.5)  # the node runs with max_message_age_s 1: the last pose is now stale
+    call(node, clients, "capture_pick_pose", "ago")
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

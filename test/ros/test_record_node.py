@@ -24,7 +24,13 @@ def test_a_demonstration_played_to_the_node_is_recorded(
     node = start_process(
         demo.node_command(
             "edf_ros.ros.record_node",
-            ["task:=block", f"out_dir:={out}", "input_qos:=latched", "pose_qos:=latched"],
+            [
+                "task:=block",
+                f"out_dir:={out}",
+                "input_qos:=latched",
+                "pose_qos:=latched",
+                "max_message_age_s:=1.0",
+            ],  # fmt: skip
         ),
         "record_node",
     )
@@ -42,6 +48,7 @@ def test_a_demonstration_played_to_the_node_is_recorded(
         ("capture_place_pose", "False"),
         ("capture_place_pose", "True"),
         ("save", "True"),
+        ("capture_pick_pose", "False"),
     ], client.output
     assert "not captured yet: scene_pick" in answers[0][2]
     assert "expected 'world'" in answers[5][2]
@@ -51,4 +58,5 @@ def test_a_demonstration_played_to_the_node_is_recorded(
     np.testing.assert_allclose(record.place_pose, block_demo["place_pose"], atol=1e-9)
     assert len(record.grasp) > 100 and len(stage_examples([record], "place")) == 1
     assert str(out / "demo_block_000000.npz") in answers[7][2]
+    assert "has its source stopped?" in answers[8][2]
     assert node.stop(signal.SIGINT) == 0, node.output
