@@ -76,6 +76,8 @@ place_average:
 # Place on a plate (bowl, bottle): also ask for a descriptor match at the demo (see
 # TrainConfig.demo_energy_weight). Bowl place, 32 trials with expert picks: 0 -> 10/32,
 # 0.05 -> 18/32; mug place, 31 trials: 0 -> 12/31, 0.05 -> 7/31, so the mug keeps `place`.
+# Bottle place (`upright`, expert picks, validation seeds 300000-300039, 2026-12-17):
+# 0 -> 1/40 and 2/40 (training seeds 0, 1), 0.05 -> 20, 18 and 11 (seeds 0, 0 again, 1).
 # `edf train --train-section place=place_plate`.
 place_plate: &place_plate
   <<: *place
