@@ -77,7 +77,8 @@ place_average:
 # TrainConfig.demo_energy_weight). Bowl place, 32 trials with expert picks: 0 -> 10/32,
 # 0.05 -> 18/32; mug place, 31 trials: 0 -> 12/31, 0.05 -> 7/31, so the mug keeps `place`.
 # Bottle place (`upright`, expert picks, validation seeds 300000-300039, 2026-12-17):
-# 0 -> 1/40 and 2/40 (training seeds 0, 1), 0.05 -> 20, 18 and 11 (seeds 0, 0 again, 1).
+# 0 -> 1/40 and 2/40 (training seeds 0, 1), 0.03 -> 20, 0.05 -> 20, 18 and 11 (seeds 0,
+# 0 again, 1), 0.1 -> 2, 0.2 -> 3 (seed 0): a narrow window.
 # `edf train --train-section place=place_plate`.
 place_plate: &place_plate
   <<: *place
