@@ -50,11 +50,13 @@ __all__ = [
     "RecorderConfig",
     "check_demonstration",
     "load_record",
+    "recorded_meta",
     "save_record",
 ]
 
 RECORD_FORMAT_VERSION = 1
 _CLOUDS = ("scene_pick", "grasp", "scene_place")
+_POSES = ("pick_pose", "place_pose")
 _FRAMES = {"scene_pick": "world", "grasp": "gripper", "scene_place": "world"}
 
 
@@ -213,6 +215,15 @@ def check_demonstration(
     return problems
 
 
+def recorded_meta(task: str, frames: dict, **extra) -> dict:
+    """The ``meta`` of a demonstration recorded on a robot, not by the simulator's expert:
+    no scenario, mode or seed; ``frames`` names the frames the clouds came in."""
+    return {
+        "task": task, "scenario": "recorded", "mode": "recorded", "seed": -1,
+        "frames": frames, **extra,
+    }  # fmt: skip
+
+
 # what a demonstration is made of, in the order a robot sees them
 DEMO_PARTS = ("scene_pick", "pick_pose", "grasp", "scene_place", "place_pose")
 
@@ -262,7 +273,7 @@ class DemoRecorder:
         Raises:
             PerceptionError: wrong frame, or too few points once cropped.
         """
-        if part not in ("scene_pick", "grasp", "scene_place"):
+        if part not in _CLOUDS:
             raise ValueError(f"{part!r} is not a cloud of a demonstration")
         processed = (self.processor.grasp if part == "grasp" else self.processor.scene)(cloud)
         self.parts[part] = processed
@@ -275,7 +286,7 @@ class DemoRecorder:
         Raises:
             PerceptionError: the pose is not in the planning frame.
         """
-        if part not in ("pick_pose", "place_pose"):
+        if part not in _POSES:
             raise ValueError(f"{part!r} is not a pose of a demonstration")
         planning = self.config.perception.planning_frame
         if frame_id != planning:
@@ -318,16 +329,9 @@ class DemoRecorder:
         )  # fmt: skip
         if problems:
             raise RecordError("not written: " + "; ".join(problems))
-        meta = {
-            "task": self.config.task,
-            "scenario": "recorded",
-            "mode": "recorded",
-            "seed": -1,
-            "frames": {
-                "scene": self.config.perception.planning_frame,
-                "grasp": self.config.perception.gripper_frame,
-            },
-        }
+        perception = self.config.perception
+        frames = {"scene": perception.planning_frame, "grasp": perception.gripper_frame}
+        meta = recorded_meta(self.config.task, frames)
         record = DemoRecord(
             p["scene_pick"], p["pick_pose"], p["grasp"], p["scene_place"], p["place_pose"], meta
         )

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from edf_ros.demonstrations import DemoRecord, check_demonstration, save_record
+from edf_ros.demonstrations import DemoRecord, check_demonstration, recorded_meta, save_record
 from edf_ros.geometry import PointCloudError
 from edf_ros.geometry.cloud_files import load_cloud
 
@@ -122,18 +122,15 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # a record's frames are fixed (edf_ros.demonstrations sets them on loading); the files'
     # own names are kept in meta
-    meta = {
-        "task": args.task,
-        "scenario": "recorded",
-        "mode": "recorded",
-        "seed": -1,
-        "frames": {name: cloud.frame_id for name, cloud in clouds.items()},
-        "sources": {
+    meta = recorded_meta(
+        args.task,
+        {name: cloud.frame_id for name, cloud in clouds.items()},
+        sources={
             "scene_pick": str(args.scene_pick),
             "grasp": str(args.grasp),
             "scene_place": str(args.scene_place),
         },
-    }
+    )
     scene_pick, grasp, scene_place = clouds["scene_pick"], clouds["grasp"], clouds["scene_place"]
     record = DemoRecord(scene_pick, pick_pose, grasp, scene_place, place_pose, meta)
     save_record(record, args.out)
