@@ -49,21 +49,26 @@ def _grasp_change(before: np.ndarray, after: np.ndarray) -> tuple[float, float]:
     return 1000 * float(np.linalg.norm(after[:3, 3] - before[:3, 3])), float(np.degrees(turn))
 
 
-def _with_grasp_slip(result: StageResult, grasps: list[np.ndarray]) -> StageResult:
-    """A failed place's reason, with how far the object moved in the grasp while carried
-    and on the final approach (``grasps``: as observed, before the final approach, at the
-    end). A place pose that sends the object into the fixture shows as a slide on the
-    final approach; the grasp cloud the policy saw no longer matches after a slide while
-    carried. A success is returned as it is."""
-    if result.success or len(grasps) < 3:
+def _with_grasp_slip(
+    result: StageResult, grasps: list[np.ndarray], intent: str = ""
+) -> StageResult:
+    """A failed place's reason, with where the place pose meant to put the object
+    (``intent``: the task's description of the pose with the grasp as observed) and how
+    far the object moved in the grasp while carried and on the final approach
+    (``grasps``: as observed, before the final approach, at the end). A place pose that
+    sends the object into the fixture shows as a slide on the final approach; the grasp
+    cloud the policy saw no longer matches after a slide while carried. A success is
+    returned as it is."""
+    if result.success:
         return result
-    carried, final = _grasp_change(*grasps[:2]), _grasp_change(*grasps[1:3])
-    return StageResult(
-        False,
-        f"{result.reason} (in the grasp the object moved {carried[0]:.0f} mm, "
-        f"{carried[1]:.0f} deg while carried, {final[0]:.0f} mm, {final[1]:.0f} deg on "
-        "the final approach)",
-    )
+    notes = [f"the place pose put the object {intent}"] if intent else []
+    if len(grasps) >= 3:
+        carried, final = _grasp_change(*grasps[:2]), _grasp_change(*grasps[1:3])
+        notes.append(
+            f"in the grasp the object moved {carried[0]:.0f} mm, {carried[1]:.0f} deg while "
+            f"carried, {final[0]:.0f} mm, {final[1]:.0f} deg on the final approach"
+        )
+    return StageResult(False, f"{result.reason} ({'; '.join(notes)})") if notes else result
 
 
 def _check_pose(T) -> str:
@@ -458,20 +463,23 @@ class Episode:
 
     def _place(self, T) -> StageResult:
         why = self.place_precheck(T)
+        grasps = [self._held_in_gripper()]  # as observed; then before the final approach
+        intent = ""
+        if not _check_pose(T):  # a rigid pose: where it puts the object is defined
+            T = np.asarray(T, dtype=np.float64)
+            intent = self.task.describe_place(self.world, self.scene.target, T @ grasps[0])
         if why:
-            return StageResult(False, why)
-        T = np.asarray(T, dtype=np.float64)
+            return _with_grasp_slip(StageResult(False, why), grasps, intent)
         ex = self.config.execution
         pre = _translate(T, self.task.preplace_offset(self.world, ex.preplace_offset_m))
         above = pre.copy()
         above[2, 3] = max(pre[2, 3], self.config.execution.observe_height_m - 0.2)
-        grasps = [self._held_in_gripper()]  # as observed; then before the final approach
         for goal in (above, pre, T):
             if goal is T:
                 grasps.append(self._held_in_gripper())
             failure = self._move(goal, allowed={TARGET})
             if failure is not None:
-                return _with_grasp_slip(failure, grasps + [self._held_in_gripper()])
+                return _with_grasp_slip(failure, grasps + [self._held_in_gripper()], intent)
         grasps.append(self._held_in_gripper())
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
@@ -481,7 +489,7 @@ class Episode:
         self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
         if failure is not None:
             return StageResult(False, f"retreat after release failed: {failure.reason}")
-        return _with_grasp_slip(self.task.check_place(self.world, ex), grasps)
+        return _with_grasp_slip(self.task.check_place(self.world, ex), grasps, intent)
 
     def _held_in_gripper(self) -> np.ndarray:
         """``T_gripper_object`` now (a read: nothing moves)."""

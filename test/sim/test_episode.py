@@ -177,6 +177,47 @@ def test_a_failed_place_says_how_far_the_object_moved_in_the_grasp():
     assert _with_grasp_slip(StageResult(True), grasps) == StageResult(True)
 
 
+def test_a_failed_place_says_where_the_pose_meant_to_put_the_object():
+    grasps = [np.eye(4)] * 3
+    result = _with_grasp_slip(StageResult(False, "object is tilted 88 deg"), grasps, "47 deg off")
+    assert result.reason == (
+        "object is tilted 88 deg (the place pose put the object 47 deg off; in the grasp the "
+        "object moved 0 mm, 0 deg while carried, 0 mm, 0 deg on the final approach)"
+    )
+    refused = _with_grasp_slip(StageResult(False, "unreachable"), grasps[:1], "47 deg off")
+    assert refused.reason == "unreachable (the place pose put the object 47 deg off)"
+
+
+def _described(episode, T_world_object) -> list[float]:
+    """The numbers in the task's description of where a pose puts the object."""
+    words = episode.task.describe_place(episode.world, episode.scene.target, T_world_object)
+    return [
+        float(w.strip("(),")) for w in words.split() if w.strip("(),").lstrip("-")[:1].isdigit()
+    ]
+
+
+def test_the_demonstrators_place_is_described_as_the_goal(ci_config):
+    with Episode("bottle", "upright", 0, ci_config) as episode:
+        goal = episode.task.place_targets(episode.world, episode.scene.target)[0]
+        tilt, offset_cm, height_mm = _described(episode, goal)
+        assert (tilt, offset_cm, height_mm) == (0, 0.0, 5)
+        tilted = goal.copy()
+        tilted[:3, :3] = Rotation.from_euler("x", 40, degrees=True).as_matrix()
+        tilted[:3, 3] += [0.03, 0.04, 0.02]
+        assert _described(episode, tilted) == [40, 5.0, 25]
+    with Episode("mug", "upright", 0, ci_config) as episode:
+        for goal in episode.task.place_targets(episode.world, episode.scene.target):
+            off_axis_mm, clearance_mm, along_cm, goal_cm, angle = _described(episode, goal)
+            assert off_axis_mm == 0 and along_cm == goal_cm == 8 and angle == 0
+            assert 3 <= clearance_mm <= 9
+        root, direction = episode.task._peg()
+        shifted = goal.copy()
+        side = np.cross(direction, [0, 0, 1.0])
+        shifted[:3, 3] += 0.02 * direction + 0.006 * side / np.linalg.norm(side)
+        off_axis_mm, _, along_cm, _, angle = _described(episode, shifted)
+        assert (off_axis_mm, along_cm, angle) == (6, 10.0, 0)
+
+
 @pytest.mark.parametrize(("task", "drop_m"), [("bottle", 0.06), ("mug", 0.15)])
 def test_place_pose_must_not_sink_the_held_object_into_the_scene(ci_config, task, drop_m):
     with Episode(task, "upright", 0, ci_config) as episode:

@@ -108,6 +108,12 @@ class Task(ABC):
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
         """After release with the gripper away: simulate and judge the placement."""
 
+    def describe_place(self, world: SimWorld, params: ShapeParams, T_world_object) -> str:
+        """Where ``T_world_object`` puts the held object against the fixture's goal, in
+        words ('' if the task has no measure): a failed place's report says where the
+        policy meant to put the object, so a poor choice shows apart from a poor execution."""
+        return ""
+
     def lying_probability(self) -> float:
         """Chance the target starts lying on its side in ``pose`` scenarios."""
         return 0.7

@@ -196,6 +196,23 @@ class MugTask(Task):
         _, direction = self._peg()
         return max(distance_m, PREPLACE_BEYOND_TIP + PEG_LENGTH - HANG_AT) * direction
 
+    def describe_place(self, world: SimWorld, params: ShapeParams, T_world_object) -> str:
+        """The handle's hole against the peg: its distance from the peg's axis (and the
+        clearance it has), how far along the peg it is, and its axis's angle to the peg."""
+        root, direction = self._peg()
+        point, radius, _ = handle_hole(params)
+        T = np.asarray(T_world_object, dtype=np.float64)
+        hole = T[:3, :3] @ point + T[:3, 3] - root
+        along = float(hole @ direction)
+        off_axis = float(np.linalg.norm(hole - along * direction))
+        # the handle lies in the mug's xz plane, so its hole's axis is the mug's y axis
+        angle = np.degrees(np.arccos(min(1.0, abs(float(T[:3, 1] @ direction)))))
+        return (
+            f"the handle's hole {1000 * off_axis:.0f} mm off the peg's axis "
+            f"({1000 * (radius - PEG_RADIUS):.0f} mm clearance), {100 * along:.1f} cm along "
+            f"the peg (goal {100 * HANG_AT:.0f}), its axis {angle:.0f} deg off the peg's"
+        )
+
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
         world.step(world.steps_for(execution.hang_check_s))
         touching = world.touching(TARGET)

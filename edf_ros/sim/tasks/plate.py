@@ -6,7 +6,14 @@ import numpy as np
 
 from edf_ros.sim.config import ExecutionConfig
 from edf_ros.sim.objects import ShapeParams, build_asset
-from edf_ros.sim.tasks.base import FIXTURE, TARGET, StageResult, Task, check_rest_on_fixture
+from edf_ros.sim.tasks.base import (
+    FIXTURE,
+    TARGET,
+    StageResult,
+    Task,
+    check_rest_on_fixture,
+    tilt_deg,
+)
 from edf_ros.sim.world import SimWorld
 
 __all__ = ["PlateTask"]
@@ -47,6 +54,17 @@ class PlateTask(Task):
 
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
         return check_rest_on_fixture(world, execution, self.plate_radius)
+
+    def describe_place(self, world: SimWorld, params: ShapeParams, T_world_object) -> str:
+        """Tilt from upright, distance from the plate's centre, height of the object's base
+        above the plate's surface (the goal: upright, centred, 5 mm up)."""
+        T_plate = world.object_pose(FIXTURE)
+        offset = np.linalg.norm(T_world_object[:2, 3] - T_plate[:2, 3])
+        height = T_world_object[2, 3] - T_plate[2, 3] - _PLATE_THICKNESS
+        return (
+            f"{tilt_deg(T_world_object):.0f} deg off upright, {100 * offset:.1f} cm from the "
+            f"plate's centre, {1000 * height:.0f} mm above it"
+        )
 
     def held_target_ok(self, world: SimWorld) -> bool:
         return TARGET in world.bodies
