@@ -208,7 +208,7 @@ class MugTask(Task):
         # the handle lies in the mug's xz plane, so its hole's axis is the mug's y axis
         angle = np.degrees(np.arccos(min(1.0, abs(float(T[:3, 1] @ direction)))))
         return (
-            f"the handle's hole {1000 * off_axis:.0f} mm off the peg's axis "
+            f"with the handle's hole {1000 * off_axis:.0f} mm off the peg's axis "
             f"({1000 * (radius - PEG_RADIUS):.0f} mm clearance), {100 * along:.1f} cm along "
             f"the peg (goal {100 * HANG_AT:.0f}), its axis {angle:.0f} deg off the peg's"
         )
