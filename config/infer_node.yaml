@@ -3,7 +3,7 @@ infer_node:
   ros__parameters:
     task: mug                 # loads models/<task>/ when checkpoint_dir is empty
     checkpoint_dir: ""
-    sampler: default          # section of config/sampling.yaml (default | all_query_starts | paper | ...)
+    sampler: default          # section of config/sampling.yaml (default | fast | paper)
     sampling_file: ""
     num_samples: 10           # poses returned when a request asks for 0
     continuous: false         # true: sample on every processed scene/grasp cloud, publish targets

@@ -1,6 +1,5 @@
 # SE(3) sampling schedules (edf_ros.sampling.SamplerConfig; every field is documented there).
-# Select one by section name: `default` (used by the nodes and `edf infer`), `all_query_starts`,
-# `paper` (and the variants below).
+# Select one by section name: `default` (used by the nodes and `edf infer`), `fast` or `paper`.
 
 default: &default
   # Starts on descriptor-aligned and surface-anchored candidates land on the modes, so
@@ -16,13 +15,6 @@ default: &default
   # bottle (`upright`) 9/20 against 5/20, bowl (`full`) 20/20 against 16/20, mug (`full`)
   # 17/20 against 16/20
   matched_anchors: 256
-  # The 2,000 candidate starts are ranked on the 8 heaviest of the 24 query points (place;
-  # the chains then run on all 24). Ranking them on all 24 took most of a plate's place:
-  # bottle place (edf bench's scene, 2 threads, alternated, medians of 9) 985 -> 763 ms,
-  # candidate ranking 236 -> 52 ms; the mug's 3 cm field ranks in 43 ms either way.
-  # Validation seeds 300000-300039, `full`: bowl 33/40 against 31, bottle 10/40 against
-  # 12 with all 24 (`all_query_starts`).
-  start_query_points: 8
   temperature: 1.0
   mh_steps: 20
   mh_rotation_std_rad: 0.3     # 17 deg
@@ -39,11 +31,13 @@ default: &default
   merge_translation_m: 0.01
   merge_angle_rad: 0.262       # 15 deg
 
-# `default` with the candidate starts ranked on all query points, the default until
-# 2026-12-17 (session 16): the schedule of the reports made before then.
-all_query_starts:
+# `default`, with the candidate starts ranked on the 8 heaviest query points (place; the
+# chains then run on all 24). Mug scene, place median 1.25 -> 1.11 s (ranking 0.32 ->
+# 0.09 s); full scenario, 100 trials, same seeds: mug 0.54 against 0.59, bowl 0.79
+# against 0.78, so not the default. `edf eval --sampler fast`, infer_node's `sampler`.
+fast:
   <<: *default
-  start_query_points: 0
+  start_query_points: 8
 
 # The published EDF schedule (Ryu et al. 2023, appendix; ../shared/FACTS.md):
 # 100 chains, 1,000 MH steps, 300 Langevin steps, 100 refinement steps.

@@ -259,10 +259,9 @@ def test_shipped_schedules_load():
         100,
     )
     assert default.mh_steps < paper.mh_steps
-    # the default ranks its candidate starts on the heaviest query points; this one on all
-    every_query = load_config(SamplerConfig, path, "all_query_starts")
-    assert default.start_query_points == 8 and every_query.start_query_points == 0
-    assert dataclasses.replace(every_query, start_query_points=8) == default
+    fast = load_config(SamplerConfig, path, "fast")  # the default with cheaper start ranking
+    assert fast.start_query_points == 8 and default.start_query_points == 0
+    assert dataclasses.replace(fast, start_query_points=0) == default
     basin = load_config(SamplerConfig, path, "basin")  # the default ranked by basins
     assert basin.basin_samples > 0 and default.basin_samples == 0
     assert dataclasses.replace(basin, basin_samples=0) == default
