@@ -34,7 +34,11 @@ default: &default
 # `default`, with the candidate starts ranked on the 8 heaviest query points (place; the
 # chains then run on all 24). Mug scene, place median 1.25 -> 1.11 s (ranking 0.32 ->
 # 0.09 s); full scenario, 100 trials, same seeds: mug 0.54 against 0.59, bowl 0.79
-# against 0.78, so not the default. `edf eval --sampler fast`, infer_node's `sampler`.
+# against 0.78, so not the default. Measured again on 2026-12-17 (session 16), every cell
+# of Tables II-IV (100 test trials each, shipped models): the plates' place takes 0.76
+# against 0.99 s (bottle, edf bench's scene, 2 threads), but the bottle succeeded in 136
+# of its 500 trials against 168 (55 trials gained, 87 lost); bowl 465 against 456, mug
+# 369 against 359. `edf eval --sampler fast`, infer_node's `sampler`.
 fast:
   <<: *default
   start_query_points: 8
