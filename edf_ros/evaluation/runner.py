@@ -49,6 +49,9 @@ class TrialResult:
     (None: none feasible)."""
     place_energy: float | None = None
     place_expert_energy: float | None = None
+    place_detail: str = ""
+    """Where the executed place pose put the held object against the fixture's goal (with
+    the grasp as observed; Task.describe_place), success or not: '' if no place ran."""
 
     @property
     def success(self) -> bool:
@@ -68,6 +71,7 @@ class StageOutcome:
     pose: np.ndarray | None = None
     energy: float | None = None
     expert_energy: float | None = None
+    detail: str = ""
     sampled: tuple | None = None
     """(scene, grasp, candidates, executed index): what the policy saw and returned."""
 
@@ -131,6 +135,7 @@ def run_trial(
         pick.expert_energy,
         place.energy,
         place.expert_energy,
+        place.detail,
     )
 
 
@@ -171,7 +176,7 @@ def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> Sta
             outcome.expert_energy = float(scores.min())
     execute = episode.execute_pick if stage == "pick" else episode.execute_place
     result = execute(pose)
-    outcome.success, outcome.reason = result.success, result.reason
+    outcome.success, outcome.reason, outcome.detail = result.success, result.reason, result.detail
     return outcome
 
 

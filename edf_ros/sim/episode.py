@@ -19,6 +19,8 @@ demonstrator's answer for the current state.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -462,12 +464,16 @@ class Episode:
         return StageResult(True)
 
     def _place(self, T) -> StageResult:
-        why = self.place_precheck(T)
-        grasps = [self._held_in_gripper()]  # as observed; then before the final approach
+        held = self._held_in_gripper()  # as observed, when the policy chose T
         intent = ""
         if not _check_pose(T):  # a rigid pose: where it puts the object is defined
             T = np.asarray(T, dtype=np.float64)
-            intent = self.task.describe_place(self.world, self.scene.target, T @ grasps[0])
+            intent = self.task.describe_place(self.world, self.scene.target, T @ held)
+        return dataclasses.replace(self._carry_and_release(T, held, intent), detail=intent)
+
+    def _carry_and_release(self, T, held: np.ndarray, intent: str) -> StageResult:
+        grasps = [held]  # then before the final approach, then at the end
+        why = self.place_precheck(T)
         if why:
             return _with_grasp_slip(StageResult(False, why), grasps, intent)
         ex = self.config.execution

@@ -61,6 +61,7 @@ def test_a_useless_pick_is_recorded_as_a_failure_with_a_reason(tmp_path):
     result = run_trial(policy, "mug", "upright", seed=3, image_path=tmp_path / "trial.png")
     assert not result.pick_success and result.pick_reason
     assert not result.place_success and result.place_reason == "pick failed"
+    assert result.place_detail == ""  # no place ran
     assert [c[0] for c in policy.calls] == ["pick"] and policy.calls[0][1] > 100
     assert policy.reach_box is not None  # the robot's reach limits where poses are sampled
     assert (tmp_path / "trial.png").exists()
@@ -80,6 +81,9 @@ def test_expert_pick_isolates_the_place_and_diagnose_scores_the_demonstrators_po
     assert result.pick_by == "expert" and result.pick_success and result.pick_energy is None
     assert [c[0] for c in policy.calls] == ["place"] and policy.calls[0][2] > 100
     assert not result.place_success and result.place_reason
+    # where the refused pose would have put the mug, in the trial and in its reason
+    assert result.place_detail.startswith("with the handle's hole")
+    assert result.place_reason.endswith(f"(the place pose put the object {result.place_detail})")
     # the best of every feasible demonstrator pose (the mug hangs at two), by the model
     assert result.place_energy == 0.0 and result.place_expert_energy == -1.0
     [(stage, shape)] = policy.scored

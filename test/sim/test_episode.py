@@ -233,7 +233,12 @@ def test_place_pose_must_not_sink_the_held_object_into_the_scene(ci_config, task
         assert why.startswith("place pose: held object sinks into"), why
         # the check moved nothing: the object is still held where it was
         np.testing.assert_allclose(episode.world.object_pose("target"), before, atol=1e-9)
-        assert episode.execute_place(T)
+        placed = episode.execute_place(T)
+        assert placed and placed.reason == ""
+        # a success says where the pose put the object too: at the goal
+        assert placed.detail.startswith(
+            "0 deg off upright, 0.0 cm" if task == "bottle" else "with"
+        )
 
 
 @pytest.mark.slow

@@ -26,10 +26,13 @@ class StageResult:
     Attributes:
         success: whether the stage succeeded.
         reason: why it failed (empty on success), for logs and reports.
+        detail: a place's pose described against the fixture's goal with the grasp as
+            observed (:meth:`Task.describe_place`), success or not; '' if not known.
     """
 
     success: bool
     reason: str = ""
+    detail: str = ""
 
     def __bool__(self) -> bool:
         return self.success
