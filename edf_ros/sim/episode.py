@@ -51,7 +51,7 @@ def _grasp_change(before: np.ndarray, after: np.ndarray) -> tuple[float, float]:
     return 1000 * float(np.linalg.norm(after[:3, 3] - before[:3, 3])), float(np.degrees(turn))
 
 
-def _with_grasp_slip(
+def _with_place_notes(
     result: StageResult, grasps: list[np.ndarray], intent: str = ""
 ) -> StageResult:
     """A failed place's reason, with where the place pose meant to put the object
@@ -475,7 +475,7 @@ class Episode:
         grasps = [held]  # then before the final approach, then at the end
         why = self.place_precheck(T)
         if why:
-            return _with_grasp_slip(StageResult(False, why), grasps, intent)
+            return _with_place_notes(StageResult(False, why), grasps, intent)
         ex = self.config.execution
         pre = _translate(T, self.task.preplace_offset(self.world, ex.preplace_offset_m))
         above = pre.copy()
@@ -485,7 +485,7 @@ class Episode:
                 grasps.append(self._held_in_gripper())
             failure = self._move(goal, allowed={TARGET})
             if failure is not None:
-                return _with_grasp_slip(failure, grasps + [self._held_in_gripper()], intent)
+                return _with_place_notes(failure, grasps + [self._held_in_gripper()], intent)
         grasps.append(self._held_in_gripper())
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
@@ -495,7 +495,7 @@ class Episode:
         self.gripper.teleport(_park_pose(self.config))  # "with the gripper away"
         if failure is not None:
             return StageResult(False, f"retreat after release failed: {failure.reason}")
-        return _with_grasp_slip(self.task.check_place(self.world, ex), grasps, intent)
+        return _with_place_notes(self.task.check_place(self.world, ex), grasps, intent)
 
     def _held_in_gripper(self) -> np.ndarray:
         """``T_gripper_object`` now (a read: nothing moves)."""

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from edf_ros.sim import Episode
-from edf_ros.sim.episode import _with_grasp_slip
+from edf_ros.sim.episode import _with_place_notes
 from edf_ros.sim.tasks.base import StageResult, gripper_frame
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -169,22 +169,22 @@ def test_a_failed_place_says_how_far_the_object_moved_in_the_grasp():
     final[:3, :3] = Rotation.from_euler("x", 30, degrees=True).as_matrix()
     final[:3, 3] += [0.0, 0.02, 0.0]  # 20 mm and 30 deg on the final approach
     grasps = [observed, before_final, final]
-    result = _with_grasp_slip(StageResult(False, "mug fell onto the table"), grasps)
+    result = _with_place_notes(StageResult(False, "mug fell onto the table"), grasps)
     assert result.reason == (
         "mug fell onto the table (in the grasp the object moved 5 mm, 0 deg while carried, "
         "20 mm, 30 deg on the final approach)"
     )
-    assert _with_grasp_slip(StageResult(True), grasps) == StageResult(True)
+    assert _with_place_notes(StageResult(True), grasps) == StageResult(True)
 
 
 def test_a_failed_place_says_where_the_pose_meant_to_put_the_object():
     grasps = [np.eye(4)] * 3
-    result = _with_grasp_slip(StageResult(False, "object is tilted 88 deg"), grasps, "47 deg off")
+    result = _with_place_notes(StageResult(False, "object is tilted 88 deg"), grasps, "47 deg off")
     assert result.reason == (
         "object is tilted 88 deg (the place pose put the object 47 deg off; in the grasp the "
         "object moved 0 mm, 0 deg while carried, 0 mm, 0 deg on the final approach)"
     )
-    refused = _with_grasp_slip(StageResult(False, "unreachable"), grasps[:1], "47 deg off")
+    refused = _with_place_notes(StageResult(False, "unreachable"), grasps[:1], "47 deg off")
     assert refused.reason == "unreachable (the place pose put the object 47 deg off)"
 
 

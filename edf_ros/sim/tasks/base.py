@@ -113,8 +113,8 @@ class Task(ABC):
 
     def describe_place(self, world: SimWorld, params: ShapeParams, T_world_object) -> str:
         """Where ``T_world_object`` puts the held object against the fixture's goal, in
-        words ('' if the task has no measure): a failed place's report says where the
-        policy meant to put the object, so a poor choice shows apart from a poor execution."""
+        words ('' if the task has no measure): an evaluation report says where each place
+        pose meant to put the object, so a poor choice shows apart from a poor execution."""
         return ""
 
     def lying_probability(self) -> float:
