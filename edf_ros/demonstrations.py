@@ -322,19 +322,14 @@ class DemoRecorder:
         """
         if self.missing:
             raise RecordError(f"not captured yet: {', '.join(self.missing)}")
-        p = self.parts
-        problems = check_demonstration(
-            p["scene_pick"], p["pick_pose"], p["grasp"], p["scene_place"], p["place_pose"],
-            self.config.max_gap_m,
-        )  # fmt: skip
+        parts = [self.parts[part] for part in DEMO_PARTS]  # DemoRecord's field order
+        problems = check_demonstration(*parts, self.config.max_gap_m)
         if problems:
             raise RecordError("not written: " + "; ".join(problems))
         perception = self.config.perception
         frames = {"scene": perception.planning_frame, "grasp": perception.gripper_frame}
         meta = recorded_meta(self.config.task, frames)
-        record = DemoRecord(
-            p["scene_pick"], p["pick_pose"], p["grasp"], p["scene_place"], p["place_pose"], meta
-        )
+        record = DemoRecord(*parts, meta)
         path = self.next_path()
         save_record(record, path)
         self.discard()

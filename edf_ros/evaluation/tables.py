@@ -12,7 +12,7 @@ from pathlib import Path
 __all__ = ["PAPER", "plot_tables", "report_name", "write_tables"]
 
 SCENARIOS = ("upright", "pose", "instance", "distractor", "full")
-TARGET = 0.97  # the project's goal for `full` (the paper reached 0.95)
+GOAL_RATE = 0.97  # the project's goal for `full` (the paper reached 0.95)
 TASKS = ("mug", "bowl", "bottle")
 DEMO_MODES = ("fixed", "rim", "rim_or_handle")
 
@@ -141,7 +141,7 @@ def _bars(axis, groups, series, reports, paper=None, ticks=None):
     axis.legend(unique.values(), unique.keys(), fontsize=7, loc="lower left")
     axis.set_xticks(range(len(groups)), ticks or groups, fontsize=8)
     axis.set_ylim(0, 1.05)
-    axis.axhline(TARGET, color="grey", ls="--", lw=0.8)
+    axis.axhline(GOAL_RATE, color="grey", ls="--", lw=0.8)
 
 
 def plot_tables(reports: Path, path: Path) -> Path:
