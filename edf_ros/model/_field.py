@@ -183,12 +183,22 @@ class DescriptorField(nn.Module):
             (M, irreps_out.dim) descriptors.
         """
         query_idx, point_idx = encoded.grid.pairs(positions_cm)
-        offset = (positions_cm[query_idx] - encoded.points_cm[point_idx]) / self.radius_cm
+        # Without autograd (ranking thousands of candidate starts, MH) the gathers go
+        # through index_select and the monomials through contiguous rows: the same values
+        # bit for bit, a quarter faster. With autograd, indexing and gathered monomials:
+        # fewer backward nodes, and the gradients sampling and training have always had
+        # (index_select's backward sums in another order).
+        fast = not torch.is_grad_enabled()
+        if fast:
+            points = encoded.points_cm.index_select(0, point_idx)
+            scalars = encoded.scalars.index_select(0, point_idx)
+        else:
+            points, scalars = encoded.points_cm[point_idx], encoded.scalars[point_idx]
+        offset = (positions_cm[query_idx] - points) / self.radius_cm
         num_pos = positions_cm.shape[0]
-        # per pair, gather only the scalars (weight, directional channels); the descriptor
-        # sum is an embedding bag (pairs come sorted by position), which never
+        # per pair, gather only the scalars (weight, directional channels; (P, 1 + C)): the
+        # descriptor sum is an embedding bag (pairs come sorted by position), which never
         # materialises a (pairs x descriptor) product: the largest cost of an energy call
-        scalars = encoded.scalars[point_idx]  # (P, 1 + C)
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
         weight = envelope * scalars[:, 0]
@@ -203,7 +213,10 @@ class DescriptorField(nn.Module):
         )
         numerator = numerator + encoded.vacuum
         if encoded.directional_matrix is not None:
-            monomials = self._harmonics.monomials(offset)  # (P, T)
+            if fast:  # (P, T) as a view of (T, P)
+                monomials = self._harmonics.monomial_rows(offset.t().contiguous()).t()
+            else:
+                monomials = self._harmonics.monomials(offset)
             pair_scalars = weight[:, None] * scalars[:, 1:]  # (P, C)
             per_pair = (pair_scalars[:, :, None] * monomials[:, None, :]).flatten(1)
             summed = positions_cm.new_zeros(num_pos, per_pair.shape[1])

@@ -39,11 +39,14 @@ class PolynomialHarmonics:
         ]
         # degree by degree: each degree-d monomial is a degree-(d-1) one times a coordinate
         self._by_degree: list[tuple[Tensor, Tensor]] = []
+        self._chains: list[list[tuple[int, int]]] = []  # the same, as (parent, axis) ints
         previous = [()]
         for d in range(1, lmax + 1):
             combos = list(itertools.combinations_with_replacement(range(3), d))
-            parent = torch.tensor([previous.index(c[:-1]) for c in combos])
-            axis = torch.tensor([c[-1] for c in combos])
+            chain = [(previous.index(c[:-1]), c[-1]) for c in combos]
+            self._chains.append(chain)
+            parent = torch.tensor([p for p, _ in chain])
+            axis = torch.tensor([a for _, a in chain])
             self._by_degree.append((parent, axis))
             previous = combos
         self.lmin = lmin
@@ -77,6 +80,19 @@ class PolynomialHarmonics:
             if d >= self.lmin:
                 kept.append(degree)
         return torch.cat(kept, dim=-1)
+
+    def monomial_rows(self, rows: Tensor) -> Tensor:
+        """(T, P) the same monomials, of vectors given as rows (3, P): every monomial is
+        then a product of two contiguous rows, several times cheaper than
+        :meth:`monomials`' gathers along a last axis of 3 (the same products, so the same
+        values bit for bit)."""
+        degree = [torch.ones_like(rows[0])]
+        kept = [degree[0]] if self.lmin == 0 else []
+        for d, chain in enumerate(self._chains, start=1):
+            degree = [degree[parent] * rows[axis] for parent, axis in chain]
+            if d >= self.lmin:
+                kept.extend(degree)
+        return torch.stack(kept)
 
     @property
     def coefficients(self) -> Tensor:

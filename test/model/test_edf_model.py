@@ -163,6 +163,15 @@ def test_polynomial_harmonics_equal_e3nn():
     assert torch.allclose(harmonics(x), expected, atol=1e-12)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, F64])
+def test_monomial_rows_are_the_monomials_bit_for_bit(dtype):
+    harmonics = PolynomialHarmonics(1, 3)
+    x = torch.randn(1000, 3, dtype=dtype) * 2
+    rows = harmonics.monomial_rows(x.t().contiguous())
+    assert rows.shape == (19, 1000)
+    assert torch.equal(rows.t(), harmonics.monomials(x))
+
+
 def test_cell_grid_pairs_are_exactly_the_radius_neighbours():
     g = torch.Generator().manual_seed(0)
     points = torch.rand(300, 3, generator=g, dtype=F64) * 10
@@ -433,6 +442,20 @@ def test_key_field_is_its_documented_formula(place_model):
     assert channels > 0 and (expected - field.vacuum_vector(F64)).abs().max() > 1e-3
     actual = field(encoded, positions_cm)
     assert torch.allclose(actual, expected, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, F64])
+def test_key_field_without_autograd_is_the_same_bit_for_bit(dtype):
+    """The no-grad path (index_select gathers, monomials over rows) changes speed only."""
+    model = make_model(small_config("place"), dtype)
+    scene, *_ = clouds(seed=5, dtype=dtype)
+    encoded = model.encode_scene_points(*scene).key
+    positions_cm = ball(2000, 0.04, torch.Generator().manual_seed(7), dtype) * 100
+    with_grad = model.key_field(encoded, positions_cm.clone().requires_grad_(True))
+    with torch.no_grad():
+        without = model.key_field(encoded.detached(), positions_cm)
+    assert (without - model.key_field.vacuum_vector(dtype)).abs().max() > 1e-3
+    assert torch.equal(with_grad.detach(), without)
 
 
 def test_key_field_is_vacuum_far_away(place_model):
