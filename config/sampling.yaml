@@ -25,6 +25,10 @@ default: &default
   langevin_translation_dt: 1.0e-5
   langevin_max_rotation_step_rad: 0.2
   langevin_max_translation_step_m: 0.02
+  # Half the Langevin and refinement steps (10 and 10) took the place 19%, 8% and 15%
+  # less time (bottle, bowl, mug; alternated, 2 threads) but lost trials: `full`, 100
+  # test trials, shipped models, mug 65 against 74 (12 gained, 21 lost), bowl 84 against
+  # 86, bottle 20 against 21 (2026-12-17). So the default keeps 20 and 20.
   refine_steps: 20
   refine_rotation_lr: 0.02
   refine_translation_lr: 0.002
