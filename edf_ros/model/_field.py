@@ -183,6 +183,9 @@ class DescriptorField(nn.Module):
             (M, irreps_out.dim) descriptors.
         """
         query_idx, point_idx = encoded.grid.pairs(positions_cm)
+        # Per pair, gather only the point and its scalars (weight, directional channels;
+        # (P, 1 + C)): the descriptor sum is an embedding bag (pairs come sorted by
+        # position), which never materialises a (pairs x descriptor) product.
         # Without autograd (ranking thousands of candidate starts, MH) the gathers go
         # through index_select and the monomials through contiguous rows: the same values
         # bit for bit, a quarter faster. With autograd, indexing and gathered monomials:
@@ -196,9 +199,6 @@ class DescriptorField(nn.Module):
             points, scalars = encoded.points_cm[point_idx], encoded.scalars[point_idx]
         offset = (positions_cm[query_idx] - points) / self.radius_cm
         num_pos = positions_cm.shape[0]
-        # per pair, gather only the scalars (weight, directional channels; (P, 1 + C)): the
-        # descriptor sum is an embedding bag (pairs come sorted by position), which never
-        # materialises a (pairs x descriptor) product: the largest cost of an energy call
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
         weight = envelope * scalars[:, 0]
