@@ -7,6 +7,7 @@ infer_node:
     sampling_file: ""
     num_samples: 10           # poses returned when a request asks for 0
     continuous: false         # true: sample on every processed scene/grasp cloud, publish targets
+    continuous_settle_s: 0.1  # continuous: a scene and a grasp cloud within this make one place
     max_pending: 4            # requests queued behind the running one; more get 'busy'
     torch_threads: 0          # 0: one per available core, less one (see InferenceConfig)
     reach_min: [-0.5, -0.5, -0.01]   # the robot's reachable box for the gripper origin

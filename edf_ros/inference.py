@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import torch
 from edf_ros.paths import models_dir
 from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 
-__all__ = ["InferenceConfig", "default_torch_threads", "load_policy"]
+__all__ = ["ContinuousTrigger", "InferenceConfig", "default_torch_threads", "load_policy"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,11 @@ class InferenceConfig:
     continuous: bool = False
     """Sample a pick on every new scene cloud and a place on every new grasp cloud, and
     publish the best as pick_target / place_target."""
+    continuous_settle_s: float = 0.1
+    """Continuous mode: how long a processed cloud waits for another before its stage
+    runs. A robot that has just picked publishes the scene and the grasp cloud together;
+    a grasp cloud among them means it holds something, so they start one place and no
+    pick (see ContinuousTrigger)."""
     max_pending: int = 4
     """Requests allowed to wait while one runs; more are answered 'busy'."""
     torch_threads: int = 0
@@ -52,6 +58,41 @@ class InferenceConfig:
             raise ValueError("set task (for the shipped models) or checkpoint_dir")
         if self.num_samples < 1 or self.max_pending < 0 or self.torch_threads < 0:
             raise ValueError("num_samples must be >= 1; max_pending, torch_threads >= 0")
+        if not self.continuous_settle_s >= 0:
+            raise ValueError(f"continuous_settle_s must be >= 0, got {self.continuous_settle_s}")
+
+
+class ContinuousTrigger:
+    """Which stage a burst of clouds asks for, in continuous mode (thread-safe).
+
+    Every cloud's callback calls :meth:`arrived`, waits the settle time, then
+    :meth:`decide`. Clouds that arrive before the last one's decision form one burst,
+    decided once, by the last callback: 'place' if a grasp cloud is among them (the
+    robot holds something), else 'pick'.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._ticket = 0
+        self._kinds: set[str] = set()
+
+    def arrived(self, kind: str) -> int:
+        """Record a cloud ('scene' or 'grasp'); returns the ticket to decide with."""
+        if kind not in ("scene", "grasp"):
+            raise ValueError(f"kind must be 'scene' or 'grasp', got {kind!r}")
+        with self._lock:
+            self._ticket += 1
+            self._kinds.add(kind)
+            return self._ticket
+
+    def decide(self, ticket: int) -> str | None:
+        """The burst's stage, or None if a later cloud arrived (its callback decides)."""
+        with self._lock:
+            if ticket != self._ticket or not self._kinds:
+                return None
+            stage = "place" if "grasp" in self._kinds else "pick"
+            self._kinds.clear()
+            return stage
 
 
 def default_torch_threads() -> int:

@@ -3,7 +3,12 @@
 import pytest
 import torch
 
-from edf_ros.inference import InferenceConfig, default_torch_threads, load_policy
+from edf_ros.inference import (
+    ContinuousTrigger,
+    InferenceConfig,
+    default_torch_threads,
+    load_policy,
+)
 from edf_ros.policy import PolicyError
 
 
@@ -22,3 +27,27 @@ def test_load_policy_sets_the_thread_count_and_reports_a_missing_checkpoint(tmp_
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(previous)
+
+
+def test_a_burst_with_a_grasp_cloud_asks_for_one_place():
+    """After a pick the robot publishes the scene, then the grasp cloud: one place, no pick."""
+    trigger = ContinuousTrigger()
+    scene, grasp = trigger.arrived("scene"), trigger.arrived("grasp")
+    assert trigger.decide(scene) is None  # the grasp cloud's callback decides
+    assert trigger.decide(grasp) == "place"
+    assert trigger.decide(grasp) is None  # decided once
+
+
+def test_a_lone_cloud_asks_for_its_own_stage():
+    trigger = ContinuousTrigger()
+    assert trigger.decide(trigger.arrived("scene")) == "pick"
+    assert trigger.decide(trigger.arrived("grasp")) == "place"
+    first, second = trigger.arrived("scene"), trigger.arrived("scene")
+    assert trigger.decide(first) is None and trigger.decide(second) == "pick"
+    with pytest.raises(ValueError, match="kind"):
+        trigger.arrived("camera")
+
+
+def test_a_negative_settle_time_is_refused():
+    with pytest.raises(ValueError, match="continuous_settle_s"):
+        InferenceConfig(continuous_settle_s=-0.1)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
 
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -21,7 +22,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from edf_interfaces.srv import SamplePoses
-from edf_ros.inference import InferenceConfig, load_policy
+from edf_ros.inference import ContinuousTrigger, InferenceConfig, load_policy
 from edf_ros.perception import CloudProcessor, PerceptionConfig, PerceptionError
 from edf_ros.policy import PolicyError
 from edf_ros.ros.conversions import transform_to_pose_msg, transforms_to_pose_stamped
@@ -39,6 +40,7 @@ class InferNode(Node):
         self.processor = CloudProcessor(declare_config(self, PerceptionConfig, "perception."))
         self.policy = load_policy(self.config)  # raises PolicyError: reported by main()
         self.latest = {"scene": None, "grasp": None}
+        self.trigger = ContinuousTrigger()
         self.inference_lock, self.pending_lock, self.pending = (
             threading.Lock(),
             threading.Lock(),
@@ -83,7 +85,11 @@ class InferNode(Node):
             self.get_logger().warning(f"ignored {kind}_cloud: {error}")
             return
         if self.config.continuous:
-            stage = "pick" if kind == "scene" else "place"
+            ticket = self.trigger.arrived(kind)
+            time.sleep(self.config.continuous_settle_s)  # a cloud published with it joins
+            stage = self.trigger.decide(ticket)
+            if stage is None:  # a later cloud of the same burst decides
+                return
             result, message = self.run(stage, None, None, self.config.num_samples, 0)
             if result is None:
                 self.get_logger().warning(f"continuous {stage}: {message}")

@@ -2,6 +2,7 @@
 
 import json
 import signal
+import time
 
 import pytest
 import torch
@@ -137,6 +138,18 @@ def test_one_episode_runs_to_an_execution_result(start_process, script_command, 
     assert result["task"] == "pick"
     assert result["success"] or result["reason"], result
     assert result["frame_id"] == "world"
+
+
+def test_continuous_mode_answers_a_scene_and_grasp_burst_with_one_place(
+    start_process, script_command, tiny_models
+):
+    infer = infer_node(start_process, tiny_models, "continuous:=true")
+    burst = start_process(script_command("cloud_burst.py"), "burst")
+    burst.wait_for("PUBLISHED", timeout=60)
+    infer.wait_for(r"place_target published", timeout=120)
+    time.sleep(1.0)  # a pick started by the scene cloud would be logged by now
+    assert "pick_target published" not in infer.output, infer.output
+    assert "continuous" not in infer.output, infer.output  # no warning either
 
 
 def test_a_monitor_that_joins_late_still_gets_the_result(start_process, script_command):
