@@ -31,7 +31,8 @@ class InferenceConfig:
     """Distinct poses returned when a request asks for 0."""
     continuous: bool = False
     """Sample a pick on every new scene cloud and a place on every new grasp cloud, and
-    publish the best as pick_target / place_target."""
+    publish the best as pick_target / place_target; clouds that arrive together count
+    once (``continuous_settle_s``)."""
     continuous_settle_s: float = 0.1
     """Continuous mode: how long a processed cloud waits for another before its stage
     runs. A robot that has just picked publishes the scene and the grasp cloud together;
@@ -65,31 +66,32 @@ class InferenceConfig:
 class ContinuousTrigger:
     """Which stage a burst of clouds asks for, in continuous mode (thread-safe).
 
-    Every cloud's callback calls :meth:`arrived`, waits the settle time, then
-    :meth:`decide`. Clouds that arrive before the last one's decision form one burst,
-    decided once, by the last callback: 'place' if a grasp cloud is among them (the
-    robot holds something), else 'pick'.
+    The first cloud of a burst opens it (:meth:`arrived` returns True); its callback
+    waits the settle time, then :meth:`decide` closes the burst: 'place' if a grasp cloud
+    arrived in it (the robot holds something), else 'pick'. Clouds that arrive while a
+    burst is open join it and start nothing, so a stream faster than the settle time
+    still gets one decision per settle time.
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._ticket = 0
         self._kinds: set[str] = set()
 
-    def arrived(self, kind: str) -> int:
-        """Record a cloud ('scene' or 'grasp'); returns the ticket to decide with."""
+    def arrived(self, kind: str) -> bool:
+        """Record a cloud ('scene' or 'grasp'); True if it opened a burst (its caller
+        decides), False if it joined the open one."""
         if kind not in ("scene", "grasp"):
             raise ValueError(f"kind must be 'scene' or 'grasp', got {kind!r}")
         with self._lock:
-            self._ticket += 1
+            opened = not self._kinds
             self._kinds.add(kind)
-            return self._ticket
+            return opened
 
-    def decide(self, ticket: int) -> str | None:
-        """The burst's stage, or None if a later cloud arrived (its callback decides)."""
+    def decide(self) -> str:
+        """Close the open burst and name its stage."""
         with self._lock:
-            if ticket != self._ticket or not self._kinds:
-                return None
+            if not self._kinds:
+                raise RuntimeError("decide() without an open burst")
             stage = "place" if "grasp" in self._kinds else "pick"
             self._kinds.clear()
             return stage

@@ -32,18 +32,23 @@ def test_load_policy_sets_the_thread_count_and_reports_a_missing_checkpoint(tmp_
 def test_a_burst_with_a_grasp_cloud_asks_for_one_place():
     """After a pick the robot publishes the scene, then the grasp cloud: one place, no pick."""
     trigger = ContinuousTrigger()
-    scene, grasp = trigger.arrived("scene"), trigger.arrived("grasp")
-    assert trigger.decide(scene) is None  # the grasp cloud's callback decides
-    assert trigger.decide(grasp) == "place"
-    assert trigger.decide(grasp) is None  # decided once
+    assert trigger.arrived("scene") is True  # opens the burst: its callback decides
+    assert trigger.arrived("grasp") is False  # joins it
+    assert trigger.decide() == "place"
+    with pytest.raises(RuntimeError, match="open burst"):
+        trigger.decide()  # decided once
 
 
-def test_a_lone_cloud_asks_for_its_own_stage():
+def test_a_lone_cloud_asks_for_its_own_stage_and_a_stream_is_never_starved():
     trigger = ContinuousTrigger()
-    assert trigger.decide(trigger.arrived("scene")) == "pick"
-    assert trigger.decide(trigger.arrived("grasp")) == "place"
-    first, second = trigger.arrived("scene"), trigger.arrived("scene")
-    assert trigger.decide(first) is None and trigger.decide(second) == "pick"
+    assert trigger.arrived("scene") and trigger.decide() == "pick"
+    assert trigger.arrived("grasp") and trigger.decide() == "place"
+    # scene clouds faster than the settle time: one pick per burst, not none
+    stages = []
+    for _ in range(3):
+        assert trigger.arrived("scene") and not trigger.arrived("scene")
+        stages.append(trigger.decide())
+    assert stages == ["pick"] * 3
     with pytest.raises(ValueError, match="kind"):
         trigger.arrived("camera")
 

@@ -85,11 +85,10 @@ class InferNode(Node):
             self.get_logger().warning(f"ignored {kind}_cloud: {error}")
             return
         if self.config.continuous:
-            ticket = self.trigger.arrived(kind)
-            time.sleep(self.config.continuous_settle_s)  # a cloud published with it joins
-            stage = self.trigger.decide(ticket)
-            if stage is None:  # a later cloud of the same burst decides
+            if not self.trigger.arrived(kind):  # joined the open burst, whose opener decides
                 return
+            time.sleep(self.config.continuous_settle_s)  # a cloud published with it joins
+            stage = self.trigger.decide()
             result, message = self.run(stage, None, None, self.config.num_samples, 0)
             if result is None:
                 self.get_logger().warning(f"continuous {stage}: {message}")
