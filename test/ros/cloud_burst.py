@@ -10,6 +10,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
+from stopped import spin_until_stopped
 
 from edf_ros.geometry import PointCloud
 from edf_ros.ros.pointcloud2 import cloud_to_msg
@@ -34,9 +35,4 @@ if __name__ == "__main__":
         header = Header(stamp=node.get_clock().now().to_msg(), frame_id=cloud.frame_id)
         publishers[kind].publish(cloud_to_msg(cloud, header))
     print("PUBLISHED", flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    node.destroy_node()
-    rclpy.try_shutdown()
+    spin_until_stopped(node)

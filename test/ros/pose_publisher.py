@@ -6,6 +6,7 @@ import sys
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from stopped import spin_until_stopped
 
 from edf_ros.ros.qos import LATCHED
 
@@ -19,9 +20,4 @@ if __name__ == "__main__":
     msg.pose.orientation.w = 1.0
     publisher.publish(msg)
     print("PUBLISHED", flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    node.destroy_node()
-    rclpy.try_shutdown()
+    spin_until_stopped(node)

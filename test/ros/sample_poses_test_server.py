@@ -7,11 +7,11 @@ energy = rank. The message reports the point count of the cloud used.
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
+from stopped import spin_until_stopped
 
 from edf_interfaces.srv import SamplePoses
 from edf_ros.ros.conversions import transforms_to_pose_stamped
@@ -62,13 +62,7 @@ def main():
     rclpy.init()
     node = SamplePosesTestServer()
     print("READY", flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_stopped(node)
 
 
 if __name__ == "__main__":
