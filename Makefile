@@ -13,7 +13,7 @@ INTERFACE_SOURCES := $(shell find edf_interfaces -type f 2>/dev/null)
 
 .PHONY: setup test lint demo models clean
 
-setup: $(STAMPS)/deps $(STAMPS)/interfaces $(STAMPS)/editable
+setup: $(STAMPS)/deps $(STAMPS)/interfaces $(STAMPS)/editable $(STAMPS)/kernel
 
 $(STAMPS)/venv:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "edf_ros needs Python >= 3.11")'
@@ -33,6 +33,11 @@ $(STAMPS)/interfaces: $(INTERFACE_SOURCES) tools/build_interfaces.sh $(STAMPS)/d
 
 $(STAMPS)/editable: setup.py setup.cfg package.xml $(STAMPS)/deps
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $@
+
+# The descriptor field's C++ kernel (torch extension, built into the venv, about 30 s).
+$(STAMPS)/kernel: edf_ros/model/_field_sums.cpp edf_ros/model/_field_kernel.py $(STAMPS)/editable
+	$(PY) -c 'from edf_ros.model._field_kernel import main; main()'
 	@touch $@
 
 lint: setup

@@ -24,6 +24,9 @@ channels), the rest of the expressiveness lives in the per-point features,
 which already see the neighbourhood through the encoder. The per-pose cost
 is a gather, a weighted sum and a few outer products per neighbour pair,
 about the size of the descriptor, instead of a tensor product per pair.
+Where no parameter needs a gradient (all of sampling) those per-pair sums run
+as one compiled C++ pass (``_field_kernel``); training's loss keeps the torch
+version, whose backward reaches the encoders.
 """
 
 from __future__ import annotations
@@ -34,12 +37,14 @@ import torch
 from e3nn import o3
 from torch import Tensor, nn
 
+from edf_ros.model import _field_kernel as field_kernel
 from edf_ros.model._harmonics import PolynomialHarmonics
 from edf_ros.model._neighbors import CellGrid
 
 __all__ = ["DescriptorField", "PointFeatures"]
 
 _MAX_LOG_WEIGHT = 5.0
+_NO_TERMS = torch.zeros(0, dtype=torch.long)  # the kernel's recursion without directional channels
 
 
 @dataclass
@@ -119,6 +124,7 @@ class DescriptorField(nn.Module):
         self.vacuum = nn.Parameter(torch.zeros(num_scalars))
         self.log_kappa = nn.Parameter(torch.tensor(-2.0))
         self._harmonics = PolynomialHarmonics(1, lmax) if lmax > 0 else None
+        self._recursion: tuple[Tensor, Tensor] | None = None  # the kernel's, built once
         self.mix = nn.ParameterList(
             [
                 nn.Parameter(torch.randn(mul, self.directional_channels))
@@ -182,15 +188,18 @@ class DescriptorField(nn.Module):
         Returns:
             (M, irreps_out.dim) descriptors.
         """
+        if self._kernel_applies(encoded):  # sampling: one compiled pass over the pairs
+            return self._forward_kernel(encoded, positions_cm)
         query_idx, point_idx = encoded.grid.pairs(positions_cm)
-        # Per pair, gather only the point and its scalars (weight, directional channels;
-        # (P, 1 + C)): the descriptor sum is an embedding bag (pairs come sorted by
-        # position), which never materialises a (pairs x descriptor) product.
-        # Without autograd (ranking thousands of candidate starts, MH) the gathers go
-        # through index_select and the monomials through contiguous rows: the same values
-        # bit for bit, a quarter faster. With autograd, indexing and gathered monomials:
-        # fewer backward nodes, and the gradients sampling and training have always had
-        # (index_select's backward sums in another order).
+        num_pos = positions_cm.shape[0]
+        counts = torch.bincount(query_idx, minlength=num_pos)
+        # The torch path (training's loss, or no kernel). Per pair, gather only the point
+        # and its scalars (weight, directional channels; (P, 1 + C)): the descriptor sum
+        # is an embedding bag (pairs come sorted by position), which never materialises
+        # a (pairs x descriptor) product. Without autograd the gathers go through
+        # index_select and the monomials through contiguous rows: the same values bit for
+        # bit, a quarter faster. With autograd, indexing and gathered monomials: fewer
+        # backward nodes (index_select's backward sums in another order).
         fast = not torch.is_grad_enabled()
         if fast:
             points = encoded.points_cm.index_select(0, point_idx)
@@ -198,12 +207,10 @@ class DescriptorField(nn.Module):
         else:
             points, scalars = encoded.points_cm[point_idx], encoded.scalars[point_idx]
         offset = (positions_cm[query_idx] - points) / self.radius_cm
-        num_pos = positions_cm.shape[0]
         # (1 - d^2 / r^2)^3 from the squared offset: no square root, smooth at d = 0
         envelope = torch.clamp(1 - offset.square().sum(-1), min=0) ** 3
         weight = envelope * scalars[:, 0]
         total = positions_cm.new_zeros(num_pos).index_add_(0, query_idx, weight) + encoded.kappa
-        counts = torch.bincount(query_idx, minlength=num_pos)
         numerator = torch.nn.functional.embedding_bag(
             point_idx,
             encoded.descriptors,
@@ -223,3 +230,32 @@ class DescriptorField(nn.Module):
             summed = summed.index_add_(0, query_idx, per_pair)
             numerator = numerator + summed @ encoded.directional_matrix
         return numerator / total[:, None]
+
+    def _kernel_applies(self, encoded: PointFeatures) -> bool:
+        """The compiled kernel differentiates the positions only: it serves every call
+        whose per-point features need no gradient (all of sampling), if it is built."""
+        if not field_kernel.kernel_enabled():
+            return False
+        if encoded.scalars.requires_grad or encoded.descriptors.requires_grad:
+            return False
+        return field_kernel.kernel() is not None
+
+    def _forward_kernel(self, encoded: PointFeatures, positions_cm: Tensor) -> Tensor:
+        if self._harmonics is None:
+            recursion = (_NO_TERMS, _NO_TERMS)
+        elif self._recursion is None:
+            recursion = self._recursion = self._harmonics.recursion()
+        else:
+            recursion = self._recursion
+        directional = encoded.directional_matrix is not None
+        total, numerator, sums = field_kernel.field_sums(
+            positions_cm,
+            encoded.grid,
+            encoded.scalars if directional else encoded.scalars[:, :1],
+            encoded.descriptors,
+            recursion,
+        )
+        numerator = numerator + encoded.vacuum
+        if directional:
+            numerator = numerator + sums @ encoded.directional_matrix
+        return numerator / (total + encoded.kappa)[:, None]

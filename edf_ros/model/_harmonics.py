@@ -94,6 +94,21 @@ class PolynomialHarmonics:
                 kept.extend(degree)
         return torch.stack(kept)
 
+    def recursion(self) -> tuple[Tensor, Tensor]:
+        """``(parent, axis)``, two (T,) int64 tensors: monomial t is monomial ``parent[t]``
+        times coordinate ``axis[t]`` (parent -1: the coordinate itself), in the order of
+        :meth:`monomials`; for the compiled field kernel, which needs ``lmin = 1``."""
+        if self.lmin != 1:
+            raise ValueError(f"the recursion starts at degree 1, not lmin = {self.lmin}")
+        parent, axis, start = [], [], 0
+        for degree, chain in enumerate(self._chains, start=1):
+            previous = start - len(self._chains[degree - 2]) if degree > 1 else None
+            for p, a in chain:
+                parent.append(-1 if previous is None else previous + p)
+                axis.append(a)
+            start += len(chain)
+        return torch.tensor(parent), torch.tensor(axis)
+
     @property
     def coefficients(self) -> Tensor:
         """(T, irreps.dim) float64: harmonics = monomials(x) @ coefficients."""

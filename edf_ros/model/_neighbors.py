@@ -39,6 +39,7 @@ class CellGrid:
         if not 0 < cell_fraction <= 1:
             raise ValueError(f"cell_fraction must be in (0, 1], got {cell_fraction}")
         points = points.detach()
+        self.points = points.contiguous()
         self._padded = torch.cat((points, torch.full_like(points[:1], float("inf"))))
         self.radius = float(radius)
         self.num_points = points.shape[0]
@@ -91,7 +92,7 @@ class CellGrid:
     def _key(self, cells: Tensor) -> Tensor:
         return (cells[..., 0] * self.dims[1] + cells[..., 1]) * self.dims[2] + cells[..., 2]
 
-    def _rows(self, queries: Tensor) -> Tensor:
+    def cell_rows(self, queries: Tensor) -> Tensor:
         """(M,) table row of each query's cell (0, the empty row, outside all cells)."""
         queries = queries.detach()
         cells = torch.floor((queries - self.origin) / self.cell).long()
@@ -103,7 +104,7 @@ class CellGrid:
 
     def candidates(self, queries: Tensor) -> Tensor:
         """Padded candidate point indices (M, max_candidates); padding is ``num_points``."""
-        return self.table[self._rows(queries)]
+        return self.table[self.cell_rows(queries)]
 
     def pairs(self, queries: Tensor) -> tuple[Tensor, Tensor]:
         """All (query, point) index pairs with distance strictly below the radius.
@@ -115,7 +116,7 @@ class CellGrid:
             ``(query_index, point_index)``, two (E,) int64 tensors sorted by query.
         """
         with torch.no_grad():
-            rows = self._rows(queries)
+            rows = self.cell_rows(queries)
             active = rows.nonzero()[:, 0]  # queries in a reachable cell; the rest have none
             rows = rows[active]
             # padding sits at infinity, so the distance test rejects it

@@ -445,8 +445,10 @@ def test_key_field_is_its_documented_formula(place_model):
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, F64])
-def test_key_field_without_autograd_is_the_same_bit_for_bit(dtype):
-    """The no-grad path (index_select gathers, monomials over rows) changes speed only."""
+def test_key_field_without_autograd_is_the_same_bit_for_bit(dtype, monkeypatch):
+    """The torch path's no-grad branch (index_select gathers, monomials over rows)
+    changes speed only. (The compiled kernel is compared in test_field_kernel.py.)"""
+    monkeypatch.setenv("EDF_FIELD_KERNEL", "torch")
     model = make_model(small_config("place"), dtype)
     scene, *_ = clouds(seed=5, dtype=dtype)
     encoded = model.encode_scene_points(*scene).key

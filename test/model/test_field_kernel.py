@@ -1,0 +1,150 @@
+"""The compiled field kernel against the torch path, and its equivariance (float64).
+
+The kernel serves every field evaluation whose per-point features need no gradient
+(sampling), so the energy's symmetries are checked again on that path.
+"""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import torch
+
+from edf_ros.model import _field_kernel as field_kernel
+from edf_ros.model._neighbors import CellGrid
+
+_HELPERS = Path(__file__).with_name("test_edf_model.py")
+_spec = importlib.util.spec_from_file_location("edf_model_helpers", _HELPERS)
+helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(helpers)
+
+F64 = torch.float64
+MODELS = {
+    "pick": lambda: helpers.small_config("pick"),
+    "place": lambda: helpers.small_config("place"),
+    "type0": lambda: helpers.small_config("place", descriptor="8x0e"),
+    "no_directional": lambda: helpers.small_config(
+        "place", key_field={"radius_cm": 1.5, "directional_channels": 0}
+    ),
+}
+
+
+def frozen_scene(model, seed=5):
+    scene, *_ = helpers.clouds(seed=seed)
+    with torch.no_grad():
+        return model.encode_scene_points(*scene).key
+
+
+def positions_near_and_far(seed=7):
+    g = torch.Generator().manual_seed(seed)
+    near = helpers.ball(300, 0.04, g) * 100
+    far = torch.tensor([[50.0, 0.0, 0.0], [0.0, -20.0, 30.0]], dtype=F64)
+    return torch.cat((near, far))
+
+
+def test_the_kernel_is_built():
+    """`make setup` builds it; without it sampling silently runs at the torch path's speed."""
+    assert field_kernel.kernel() is not None
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_kernel_field_and_its_gradient_equal_the_torch_path(name, monkeypatch):
+    model = helpers.make_model(MODELS[name]())
+    encoded = frozen_scene(model)
+    positions = positions_near_and_far()
+
+    def field_and_gradient(path):
+        monkeypatch.setenv("EDF_FIELD_KERNEL", path)
+        x = positions.clone().requires_grad_(True)
+        phi = model.key_field(encoded, x)
+        probe = torch.cos(torch.arange(phi.numel(), dtype=F64)).reshape(phi.shape)
+        (grad,) = torch.autograd.grad((phi * probe).sum(), x)
+        return phi.detach(), grad
+
+    calls = []
+    original = field_kernel.field_sums
+    monkeypatch.setattr(field_kernel, "field_sums", lambda *a: calls.append(1) or original(*a))
+    phi_torch, grad_torch = field_and_gradient("torch")
+    assert not calls
+    phi_kernel, grad_kernel = field_and_gradient("kernel")
+    assert calls, "the kernel path was not taken"
+    vacuum = model.key_field.vacuum_vector(F64)
+    assert (phi_torch[:-2] - vacuum).abs().max() > 1e-3  # the near positions see points
+    assert torch.equal(phi_kernel[-2:], vacuum.expand(2, -1))  # the far ones the vacuum
+    helpers.assert_rel_close(phi_kernel, phi_torch, 1e-12)
+    helpers.assert_rel_close(grad_kernel, grad_torch, 1e-12)
+    assert grad_torch.abs().max() > 1e-3
+
+
+@pytest.mark.parametrize("name", ["pick", "place"])
+def test_left_equivariance_on_the_kernel_path(name):
+    model = helpers.make_model(MODELS[name]())
+    scene, grasp, poses, delta = helpers.clouds(seed=3)
+    with torch.no_grad():
+        grasp_encoding = model.encode_grasp_points(*grasp)
+        before = model.energy(poses, model.encode_scene_points(*scene), grasp_encoding)
+        moved_scene = model.encode_scene_points(*helpers.moved(scene, delta))
+        after = model.energy(delta @ poses, moved_scene, grasp_encoding)
+    assert before.std() > 1e-3
+    helpers.assert_rel_close(after, before, 1e-9)
+
+
+def test_kernel_pose_gradient_matches_finite_differences():
+    model = helpers.make_model(MODELS["place"]())
+    scene, grasp, poses, _ = helpers.clouds(seed=4)
+    with torch.no_grad():
+        scene_encoding = model.encode_scene_points(*scene)
+        grasp_encoding = model.encode_grasp_points(*grasp)
+    translation = torch.zeros(3, dtype=F64, requires_grad=True)
+
+    def total(shift):
+        moved = poses.clone()
+        moved[:, :3, 3] = moved[:, :3, 3] + shift
+        return model.energy(moved, scene_encoding, grasp_encoding).sum()
+
+    (grad,) = torch.autograd.grad(total(translation), translation)
+    step = 1e-6
+    numeric = torch.stack(
+        [(total(step * e) - total(-step * e)) / (2 * step) for e in torch.eye(3, dtype=F64)]
+    ).detach()
+    assert grad.abs().max() > 1e-2
+    helpers.assert_rel_close(grad, numeric, 1e-6)
+
+
+def test_kernel_refuses_what_it_cannot_differentiate_or_read():
+    model = helpers.make_model(MODELS["place"]())
+    scene, *_ = helpers.clouds(seed=5)
+    live = model.encode_scene_points(*scene).key  # descriptors carry parameter gradients
+    recursion = model.key_field._harmonics.recursion()
+    x = torch.zeros(4, 3, dtype=F64)
+    with pytest.raises(ValueError, match="positions only"):
+        field_kernel.field_sums(x, live.grid, live.scalars, live.descriptors, recursion)
+    frozen = frozen_scene(model)
+    points = frozen.points_cm
+    broken = CellGrid(points, frozen.grid.radius)
+    broken.table = broken.table.clone()
+    broken.table[-1, 0] = points.shape[0] + 5
+    with pytest.raises(ValueError, match="outside the point set"):
+        field_kernel.field_sums(x, broken, frozen.scalars, frozen.descriptors, recursion)
+    module = field_kernel.kernel()
+    grid = frozen.grid
+    bad_rows = torch.full((4,), grid.table.shape[0], dtype=torch.long)
+    with pytest.raises(RuntimeError, match="row out of range"):
+        module.forward(
+            x,
+            bad_rows,
+            grid.table,
+            grid.points,
+            frozen.scalars,
+            frozen.descriptors,
+            *recursion,
+            grid.radius,
+        )
+
+
+def test_kernel_reads_an_empty_scene_as_the_vacuum():
+    model = helpers.make_model(MODELS["place"]())
+    with torch.no_grad():
+        encoded = model.encode_scene_points(torch.zeros(0, 3, dtype=F64)).key
+        phi = model.key_field(encoded, positions_near_and_far())
+    assert torch.equal(phi, model.key_field.vacuum_vector(F64).expand_as(phi))
