@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from edf_ros.model import field_kernel_enabled, load_field_kernel
 from edf_ros.paths import models_dir
 from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 
@@ -117,4 +118,7 @@ def load_policy(config: InferenceConfig) -> EDFPolicy:
     except ValueError as error:
         raise PolicyError(f"sampling schedule '{config.sampler}': {error}") from error
     reach_box = (config.reach_min, config.reach_max) if config.reach_min else None
-    return EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box)
+    policy = EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box)
+    if field_kernel_enabled():
+        load_field_kernel()  # built now if it must be (once, ~30 s), not in the first request
+    return policy

@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from edf_ros import inference
 from edf_ros.inference import (
     ContinuousTrigger,
     InferenceConfig,
@@ -27,6 +28,21 @@ def test_load_policy_sets_the_thread_count_and_reports_a_missing_checkpoint(tmp_
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(previous)
+
+
+@pytest.mark.parametrize("path, builds", [("kernel", True), ("torch", False)])
+def test_load_policy_loads_the_field_kernel_before_any_request(monkeypatch, path, builds):
+    """A node must not build the kernel (~30 s the first time) inside its first request."""
+    monkeypatch.setenv("EDF_FIELD_KERNEL", path)
+    loaded = []
+    monkeypatch.setattr(inference, "load_field_kernel", lambda: loaded.append(1))
+    previous = torch.get_num_threads()
+    try:
+        policy = load_policy(InferenceConfig(task="mug", torch_threads=1))
+    finally:
+        torch.set_num_threads(previous)
+    assert set(policy.models) == {"pick", "place"}
+    assert loaded == ([1] if builds else [])
 
 
 def test_a_burst_with_a_grasp_cloud_asks_for_one_place():
