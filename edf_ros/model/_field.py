@@ -234,7 +234,7 @@ class DescriptorField(nn.Module):
     def _kernel_applies(self, encoded: PointFeatures) -> bool:
         """The compiled kernel differentiates the positions only: it serves every call
         whose per-point features need no gradient (all of sampling), if it is built."""
-        if not field_kernel.kernel_enabled():
+        if not field_kernel.kernel_enabled() or not field_kernel.supports(encoded.descriptors):
             return False
         if encoded.scalars.requires_grad or encoded.descriptors.requires_grad:
             return False

@@ -27,7 +27,7 @@ from torch import Tensor
 
 from edf_ros.model._neighbors import CellGrid
 
-__all__ = ["build_directory", "field_sums", "kernel", "kernel_enabled"]
+__all__ = ["build_directory", "field_sums", "kernel", "kernel_enabled", "supports"]
 
 KERNEL_ENV = "EDF_FIELD_KERNEL"
 _SOURCE = Path(__file__).with_name("_field_sums.cpp")
@@ -39,6 +39,11 @@ def kernel_enabled() -> bool:
     """Whether the field should use the compiled kernel (``EDF_FIELD_KERNEL`` is not
     ``torch``)."""
     return os.environ.get(KERNEL_ENV, "").strip().lower() != "torch"
+
+
+def supports(tensor: Tensor) -> bool:
+    """Whether the kernel can take the field's tensors: on the CPU, float32 or float64."""
+    return tensor.device.type == "cpu" and tensor.dtype in (torch.float32, torch.float64)
 
 
 def build_directory() -> Path | None:

@@ -148,3 +148,11 @@ def test_kernel_reads_an_empty_scene_as_the_vacuum():
         encoded = model.encode_scene_points(torch.zeros(0, 3, dtype=F64)).key
         phi = model.key_field(encoded, positions_near_and_far())
     assert torch.equal(phi, model.key_field.vacuum_vector(F64).expand_as(phi))
+
+
+def test_kernel_takes_only_cpu_float32_and_float64():
+    """Anything else (a GPU, half precision) stays on the torch path."""
+    assert field_kernel.supports(torch.zeros(1, dtype=torch.float32))
+    assert field_kernel.supports(torch.zeros(1, dtype=F64))
+    assert not field_kernel.supports(torch.zeros(1, dtype=torch.float16))
+    assert not field_kernel.supports(torch.zeros(1, device="meta"))
