@@ -185,10 +185,12 @@ void check(const torch::Tensor& positions, const torch::Tensor& rows, const torc
               "scalars and descriptors need one row per point");
   TORCH_CHECK(parent.numel() == axis.numel() && parent.numel() <= kMaxTerms, "bad monomials");
   for (const auto* t : {&positions, &points, &scalars, &descriptors})
-    TORCH_CHECK(t->is_contiguous() && t->scalar_type() == positions.scalar_type(),
-                "float tensors must be contiguous and of one dtype");
+    TORCH_CHECK(t->device().is_cpu() && t->is_contiguous() &&
+                    t->scalar_type() == positions.scalar_type(),
+                "float tensors must be on the CPU, contiguous and of one dtype");
   for (const auto* t : {&rows, &table, &parent, &axis})
-    TORCH_CHECK(t->is_contiguous() && t->scalar_type() == torch::kInt64, "indices must be int64");
+    TORCH_CHECK(t->device().is_cpu() && t->is_contiguous() && t->scalar_type() == torch::kInt64,
+                "indices must be int64 on the CPU");
   // indices are read unchecked in the kernels: a bad one must fail here, not read memory
   // (the table's entries are checked once per grid, in _field_kernel.py)
   const int64_t R = table.size(0);
