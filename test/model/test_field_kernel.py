@@ -156,3 +156,21 @@ def test_kernel_takes_only_cpu_float32_and_float64():
     assert field_kernel.supports(torch.zeros(1, dtype=F64))
     assert not field_kernel.supports(torch.zeros(1, dtype=torch.float16))
     assert not field_kernel.supports(torch.zeros(1, device="meta"))
+
+
+def test_without_a_compiler_the_field_warns_once_and_runs_on_the_torch_path(monkeypatch):
+    from torch.utils import cpp_extension
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("Error building extension 'edf_field_sums': g++ not found")
+
+    monkeypatch.setattr(field_kernel, "_state", {})  # as in a fresh process
+    monkeypatch.setattr(cpp_extension, "load", fail)
+    model = helpers.make_model(MODELS["place"]())
+    encoded = frozen_scene(model)
+    positions = positions_near_and_far()
+    with pytest.warns(RuntimeWarning, match="g\\+\\+ not found"):
+        phi = model.key_field(encoded, positions)
+    assert field_kernel.kernel() is None  # remembered: no second build, no second warning
+    monkeypatch.setenv("EDF_FIELD_KERNEL", "torch")
+    assert torch.equal(phi, model.key_field(encoded, positions))
