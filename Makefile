@@ -35,7 +35,7 @@ $(STAMPS)/editable: setup.py setup.cfg package.xml $(STAMPS)/deps
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $@
 
-# The descriptor field's C++ kernel (torch extension, built into the venv, about 30 s).
+# The descriptor field's C++ kernel (built into the venv, about 30 s).
 $(STAMPS)/kernel: edf_ros/model/_field_sums.cpp edf_ros/model/_field_kernel.py $(STAMPS)/editable
 	$(PY) -c 'from edf_ros.model._field_kernel import main; main()'
 	@touch $@

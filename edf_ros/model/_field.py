@@ -124,7 +124,10 @@ class DescriptorField(nn.Module):
         self.vacuum = nn.Parameter(torch.zeros(num_scalars))
         self.log_kappa = nn.Parameter(torch.tensor(-2.0))
         self._harmonics = PolynomialHarmonics(1, lmax) if lmax > 0 else None
-        self._recursion: tuple[Tensor, Tensor] | None = None  # the kernel's, built once
+        # the monomials' recursion, as the compiled kernel reads it
+        self._recursion = (
+            self._harmonics.recursion() if self._harmonics is not None else (_NO_TERMS,) * 2
+        )
         self.mix = nn.ParameterList(
             [
                 nn.Parameter(torch.randn(mul, self.directional_channels))
@@ -241,19 +244,13 @@ class DescriptorField(nn.Module):
         return field_kernel.kernel() is not None
 
     def _forward_kernel(self, encoded: PointFeatures, positions_cm: Tensor) -> Tensor:
-        if self._harmonics is None:
-            recursion = (_NO_TERMS, _NO_TERMS)
-        elif self._recursion is None:
-            recursion = self._recursion = self._harmonics.recursion()
-        else:
-            recursion = self._recursion
         directional = encoded.directional_matrix is not None
         total, numerator, sums = field_kernel.field_sums(
             positions_cm,
             encoded.grid,
             encoded.scalars if directional else encoded.scalars[:, :1],
             encoded.descriptors,
-            recursion,
+            self._recursion,
         )
         numerator = numerator + encoded.vacuum
         if directional:

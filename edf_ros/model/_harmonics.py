@@ -100,13 +100,14 @@ class PolynomialHarmonics:
         :meth:`monomials`; for the compiled field kernel, which needs ``lmin = 1``."""
         if self.lmin != 1:
             raise ValueError(f"the recursion starts at degree 1, not lmin = {self.lmin}")
-        parent, axis, start = [], [], 0
-        for degree, chain in enumerate(self._chains, start=1):
-            previous = start - len(self._chains[degree - 2]) if degree > 1 else None
+        parent, axis = [], []
+        previous_start = None  # index of the previous degree's first monomial
+        for chain in self._chains:
+            start = len(parent)
             for p, a in chain:
-                parent.append(-1 if previous is None else previous + p)
+                parent.append(-1 if previous_start is None else previous_start + p)
                 axis.append(a)
-            start += len(chain)
+            previous_start = start
         return torch.tensor(parent), torch.tensor(axis)
 
     @property

@@ -39,7 +39,6 @@ class CellGrid:
         if not 0 < cell_fraction <= 1:
             raise ValueError(f"cell_fraction must be in (0, 1], got {cell_fraction}")
         points = points.detach()
-        self.points = points.contiguous()
         self._padded = torch.cat((points, torch.full_like(points[:1], float("inf"))))
         self.radius = float(radius)
         self.num_points = points.shape[0]
@@ -83,6 +82,11 @@ class CellGrid:
         # of gathering points one by one (the largest single cost of an energy call)
         # laid out (rows, 3, C) so the distance test sums three contiguous slabs
         self.table_xyz = self._padded[self.table].transpose(1, 2).contiguous()
+
+    @property
+    def points(self) -> Tensor:
+        """(N, 3) the points, contiguous (a view of the padded copy)."""
+        return self._padded[: self.num_points]
 
     @property
     def max_candidates(self) -> int:
