@@ -61,7 +61,8 @@ class EDFPolicy:
     """Pick and/or place models with the schedule that samples them.
 
     Args:
-        models: ``{"pick": EDFModel, "place": EDFModel}`` (either may be absent).
+        models: ``{"pick": EDFModel, "place": EDFModel}`` (either may be absent); they are
+            put in eval mode and frozen (no parameter gradients).
         sampler: the sampling schedule.
         init_margin_m: poses are sampled in the scene's bounding box grown by this (and, for
             place, by the grasp cloud's reach from the gripper origin: see ``pose_box``).
@@ -85,7 +86,9 @@ class EDFPolicy:
         for stage, model in models.items():
             if model.config.mode != stage:
                 raise PolicyError(f"the {stage} model was built for mode {model.config.mode!r}")
-            model.eval()
+            # the policy only samples: no parameter gradients, so a pose gradient
+            # computes nothing else (and the energy runs on the compiled kernel)
+            model.eval().requires_grad_(False)
         self.models, self.sampler, self.init_margin_m = models, sampler, init_margin_m
         self.reach_box = reach_box
 

@@ -63,7 +63,11 @@ embedding bag) and a few scalar x monomial products, summed per position and
 mapped to the type-l blocks by one matrix (:mod:`edf_ros.model._field`);
 plus one D(R) per pose. So E for 1,000 poses costs about as much as reading the
 features of the ~10 points near each posed query point, and its pose
-gradient about twice that. The price: the field between points is a
+gradient about twice that. Where nothing but the poses (and weights) needs a
+gradient, that whole per-pose step (grid lookup, field, rotated query
+descriptors, weighted mismatch, and the gradients in positions, D(R) and the
+weights) is one compiled pass (``_field_kernel.pose_energy``): 1,000 place
+poses with their gradient in about 18 ms on 2 cores. The price: the field between points is a
 normalised blend of point features plus offset-harmonics terms, not a full
 learned convolution; and the place query points are attention centroids
 (one cheap equivariant choice) rather than a sampled density.
@@ -340,7 +344,10 @@ class EDFModel(nn.Module):
         """
         if self.config.mode == "pick":
             weights = torch.softmax(self.pick_weight_logits, 0)
-            return GraspEncoding(self.pick_points_cm, self.pick_descriptor, weights)
+            points, descriptor = self.pick_points_cm, self.pick_descriptor
+            if not torch.is_grad_enabled():  # encoded without gradients, like a place's
+                points, descriptor = points.detach(), descriptor.detach()
+            return GraspEncoding(points, descriptor, weights)
         if xyz_m is None or len(xyz_m) == 0:
             raise ValueError("place mode needs a non-empty grasp cloud")
         points_cm, features = self._encode(self.grasp_encoder, self.query_field, xyz_m, rgb)
@@ -414,8 +421,21 @@ class EDFModel(nn.Module):
         query = grasp.query_points_cm
         posed = query @ rotation.transpose(1, 2) + translation[:, None, :]  # (B, K, 3)
         batch, num_query = posed.shape[:2]
+        wigner = self.wigner.packed(rotation)  # (B, W): D^1..D^lmax of every pose
+        energy = self.key_field.pose_energy(
+            scene.key,
+            posed,
+            wigner,
+            grasp.descriptors,
+            grasp.weights / self.config.temperature,
+            self.channel_weights(),
+        )
+        if energy is not None:  # sampling: the compiled kernel
+            return energy
         phi = self.key_field(scene.key, posed.reshape(-1, 3)).reshape(batch, num_query, -1)
-        target = rotate_irreps(self.irreps_descriptor, self.wigner(rotation), grasp.descriptors)
+        target = rotate_irreps(
+            self.irreps_descriptor, self.wigner.unpack(wigner), grasp.descriptors
+        )
         per_query = ((phi - target).square() * self.channel_weights()).sum(-1)  # (B, K)
         return (per_query @ grasp.weights) / self.config.temperature
 

@@ -25,7 +25,8 @@ which already see the neighbourhood through the encoder. The per-pose cost
 is a gather, a weighted sum and a few outer products per neighbour pair,
 about the size of the descriptor, instead of a tensor product per pair.
 Where no parameter needs a gradient (all of sampling) those per-pair sums run
-as one compiled C++ pass (``_field_kernel``); training's loss keeps the torch
+as one compiled C++ pass (``_field_kernel``), and :meth:`DescriptorField.pose_energy`
+runs the energy's whole per-pose step there; training's loss keeps the torch
 version, whose backward reaches the encoders.
 """
 
@@ -128,6 +129,14 @@ class DescriptorField(nn.Module):
         self._recursion = (
             self._harmonics.recursion() if self._harmonics is not None else (_NO_TERMS,) * 2
         )
+        # (start column, multiplicity, degree) of each irrep block, as the kernel reads them
+        self._blocks = torch.tensor(
+            [
+                (sl.start, mul, ir.l)
+                for (mul, ir), sl in zip(self.irreps_out, self.irreps_out.slices(), strict=True)
+            ],
+            dtype=torch.long,
+        ).reshape(-1, 3)
         self.mix = nn.ParameterList(
             [
                 nn.Parameter(torch.randn(mul, self.directional_channels))
@@ -233,6 +242,52 @@ class DescriptorField(nn.Module):
             summed = summed.index_add_(0, query_idx, per_pair)
             numerator = numerator + summed @ encoded.directional_matrix
         return numerator / total[:, None]
+
+    def pose_energy(
+        self,
+        encoded: PointFeatures,
+        positions_cm: Tensor,
+        wigner: Tensor,
+        query_descriptors: Tensor,
+        query_weights: Tensor,
+        channel_weights: Tensor,
+    ) -> Tensor | None:
+        """sum_k w_k sum_d lambda_d (phi(x_bk)_d - (D(R_b) psi_k)_d)^2 per pose, in one
+        compiled pass with its gradients, where the kernel applies (sampling); None where it
+        does not (the caller then composes the same energy from :meth:`forward`).
+
+        Args:
+            encoded: output of :meth:`split`.
+            positions_cm: (B, Q, 3) posed query points, centimetres.
+            wigner: (B, W) the B rotations' packed Wigner matrices
+                (:meth:`~edf_ros.model._wigner.WignerD.packed`).
+            query_descriptors: (Q, irreps_out.dim) psi_k.
+            query_weights: (Q,) w_k.
+            channel_weights: (irreps_out.dim,) lambda per component.
+        """
+        constants = (encoded.kappa, encoded.vacuum, encoded.directional_matrix)
+        if not self._kernel_applies(encoded) or query_descriptors.requires_grad:
+            return None
+        if any(c is not None and c.requires_grad for c in constants):
+            return None
+        directional = encoded.directional_matrix is not None
+        return field_kernel.pose_energy(
+            positions_cm.reshape(-1, 3),
+            encoded.grid,
+            encoded.scalars if directional else encoded.scalars[:, :1],
+            encoded.descriptors,
+            self._recursion,
+            encoded.directional_matrix
+            if directional
+            else encoded.descriptors.new_zeros(0, encoded.descriptors.shape[1]),
+            encoded.vacuum,
+            float(encoded.kappa),
+            wigner,
+            self._blocks,
+            query_descriptors,
+            query_weights,
+            channel_weights,
+        )
 
     def _kernel_applies(self, encoded: PointFeatures) -> bool:
         """The compiled kernel differentiates the positions only: it serves every call

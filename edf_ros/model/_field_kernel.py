@@ -9,7 +9,14 @@ float32, 1e-15 in float64; tested against the torch path).
 
 It is used where no parameter needs a gradient (ranking, MH, Langevin, refinement,
 training's negative chains); training's loss keeps the torch path, whose backward
-reaches the encoders. It is built with torch's C++ extension tools on first use (about
+reaches the encoders. ``pose_energy`` goes further: the whole energy of a batch of
+poses (grid lookup, field, rotated query descriptors, weighted mismatch) and its
+gradients in the poses' positions and Wigner matrices, in the query weights and in the
+channel weights, in one pass, so a sampling step holds no (positions x descriptor)
+tensor. Work is handed to the threads in small chunks as they come free: on a shared
+machine one core is often slower, and an even split waits for it (place energy with
+its gradient for 1,000 poses, one process each: 18-32 ms over nine with an even split,
+19-21 ms over six with chunks). It is built with torch's C++ extension tools on first use (about
 30 s, needs a C++ compiler and ninja; ``make setup`` builds it) and cached. If it cannot
 be built, the field warns once and stays on the torch path. ``EDF_FIELD_KERNEL=torch``
 forces the torch path (to compare, or on a machine without a compiler).
@@ -27,7 +34,15 @@ from torch import Tensor
 
 from edf_ros.model._neighbors import CellGrid
 
-__all__ = ["build_directory", "field_sums", "kernel", "kernel_enabled", "supports"]
+__all__ = [
+    "build_directory",
+    "cell_rows",
+    "field_sums",
+    "kernel",
+    "kernel_enabled",
+    "pose_energy",
+    "supports",
+]
 
 KERNEL_ENV = "EDF_FIELD_KERNEL"
 _SOURCE = Path(__file__).with_name("_field_sums.cpp")
@@ -130,14 +145,10 @@ def field_sums(
     """
     if scalars.requires_grad or descriptors.requires_grad:
         raise ValueError("field_sums differentiates the positions only (use the torch path)")
-    if not getattr(grid, "_kernel_checked", False):  # the kernel reads the table unchecked
-        table = grid.table
-        if table.numel() and (table.min() < 0 or table.max() > grid.num_points):
-            raise ValueError("neighbour table holds indices outside the point set")
-        grid._kernel_checked = True
+    _check_table(grid)
     return _FieldSums.apply(
         positions.contiguous(),
-        grid.cell_rows(positions),
+        cell_rows(grid, positions),
         grid.table,
         grid.points,
         scalars.contiguous(),
@@ -145,6 +156,134 @@ def field_sums(
         recursion,
         grid.radius,
     )
+
+
+class _PoseEnergy(torch.autograd.Function):
+    """E_b = sum_k w_k sum_d lambda_d (phi(x_bk)_d - (D(R_b) psi_k)_d)^2, differentiable in
+    the positions, the Wigner matrices, the query weights and lambda. The kernel returns
+    the gradients of each E_b with E (one scalar per pose, so the backward only scales
+    them), and each query point's term, from which the query weights' gradient follows."""
+
+    @staticmethod
+    def forward(ctx, positions, wigner, weights, channel_weights, field, fixed):
+        need = ctx.needs_input_grad
+        energy, per_query, grad_positions, grad_wigner, grad_lambda = kernel().pose_energy(
+            positions, *field, wigner, *fixed, weights, channel_weights, need[0], need[1], need[3]
+        )
+        ctx.save_for_backward(per_query, grad_positions, grad_wigner, grad_lambda)
+        return energy
+
+    @staticmethod
+    def backward(ctx, grad_energy):
+        per_query, grad_positions, grad_wigner, grad_lambda = ctx.saved_tensors
+        need = ctx.needs_input_grad
+        scale = grad_energy[:, None]
+        per_pose = per_query.reshape(len(grad_energy), -1)  # (B, Q)
+        return (
+            (grad_positions.reshape(len(grad_energy), -1) * scale).reshape(-1, 3)
+            if need[0]
+            else None,
+            grad_wigner * scale if need[1] else None,
+            (per_pose * scale).sum(0) if need[2] else None,
+            (grad_lambda * scale).sum(0) if need[3] else None,
+            None,
+            None,
+        )
+
+
+def pose_energy(
+    positions: Tensor,
+    grid: CellGrid,
+    scalars: Tensor,
+    descriptors: Tensor,
+    recursion: tuple[Tensor, Tensor],
+    directional_matrix: Tensor,
+    vacuum: Tensor,
+    kappa: float,
+    wigner: Tensor,
+    blocks: Tensor,
+    query_descriptors: Tensor,
+    query_weights: Tensor,
+    channel_weights: Tensor,
+) -> Tensor:
+    """The EDF energy of B poses with Q query points each, in one pass (see the .cpp).
+
+    The field is phi = (sum_j w_j f_j + vacuum + directional @ directional_matrix) /
+    (sum_j w_j + kappa), with the sums of :func:`field_sums`.
+
+    Args:
+        positions: (B * Q, 3) posed query points, pose-major, the grid's unit.
+        grid, scalars, descriptors, recursion: as for :func:`field_sums`.
+        directional_matrix: (C * T, D), (0, D) without directional channels (sparse:
+            degree-l monomials feed type-l columns only; the kernel reads its nonzeros).
+        vacuum: (D,) kappa times the vacuum descriptor.
+        kappa: the vacuum's weight.
+        wigner: (B, W) each pose's D^1, D^2, ... D^lmax, row-major, concatenated.
+        blocks: (n, 3) int64 start column, multiplicity and degree of each irrep block.
+        query_descriptors: (Q, D) psi_k, gripper frame.
+        query_weights: (Q,) w_k (the temperature divided in).
+        channel_weights: (D,) lambda per component.
+
+    Returns:
+        (B,) energies; differentiable in ``positions``, ``wigner``, ``query_weights`` and
+        ``channel_weights`` (the point features and ``query_descriptors`` must not need
+        gradients: training's loss takes the torch path).
+    """
+    for tensor in (scalars, descriptors, directional_matrix, vacuum, query_descriptors):
+        if tensor.requires_grad:
+            raise ValueError("pose_energy differentiates poses and weights only (torch path)")
+    _check_table(grid)
+    # G's nonzeros by row (for the gradient) and by column (for the field): both gather
+    field = (
+        cell_rows(grid, positions),
+        grid.table,
+        grid.points,
+        scalars.contiguous(),
+        descriptors.contiguous(),
+        *recursion,
+        grid.radius,
+        *_sparse_rows(directional_matrix),
+        *_sparse_rows(directional_matrix.t()),
+        vacuum.contiguous(),
+        float(kappa),
+    )
+    return _PoseEnergy.apply(
+        positions.contiguous(),
+        wigner.contiguous(),
+        query_weights.contiguous(),
+        channel_weights.contiguous(),
+        field,
+        (blocks, query_descriptors.contiguous()),
+    )
+
+
+def cell_rows(grid: CellGrid, positions: Tensor) -> Tensor:
+    """:meth:`CellGrid.cell_rows` in one compiled pass (the same rows)."""
+    return kernel().cell_rows(
+        positions.detach().contiguous(),
+        grid.keys,
+        grid.origin.to(positions.dtype).contiguous(),
+        grid.dims,
+        grid.cell,
+    )
+
+
+def _sparse_rows(matrix: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """A dense (R, D) matrix's nonzeros in compressed sparse rows: row pointers (R + 1,),
+    columns and values (row-major order)."""
+    rows, cols = matrix.nonzero(as_tuple=True)
+    pointers = torch.zeros(matrix.shape[0] + 1, dtype=torch.long, device=matrix.device)
+    pointers[1:] = torch.cumsum(torch.bincount(rows, minlength=matrix.shape[0]), 0)
+    return pointers, cols, matrix[rows, cols].contiguous()
+
+
+def _check_table(grid: CellGrid) -> None:
+    """The kernel reads the neighbour table unchecked: check its entries once per grid."""
+    if not getattr(grid, "_kernel_checked", False):
+        table = grid.table
+        if table.numel() and (table.min() < 0 or table.max() > grid.num_points):
+            raise ValueError("neighbour table holds indices outside the point set")
+        grid._kernel_checked = True
 
 
 def main() -> int:

@@ -17,7 +17,20 @@ import torch
 from e3nn import o3
 from torch import Tensor
 
-__all__ = ["PolynomialHarmonics"]
+__all__ = ["PolynomialHarmonics", "monomial_chains"]
+
+
+def monomial_chains(num_variables: int, lmax: int) -> list[list[tuple[int, int]]]:
+    """The monomials of degrees 1..lmax in ``num_variables`` variables, degree by degree, as
+    (parent, variable) pairs: the i-th monomial of degree d is the ``parent``-th of degree
+    d - 1 (parent 0 at degree 1: the constant) times that variable. Within a degree they
+    follow ``itertools.combinations_with_replacement``."""
+    chains, previous = [], [()]
+    for d in range(1, lmax + 1):
+        combos = list(itertools.combinations_with_replacement(range(num_variables), d))
+        chains.append([(previous.index(c[:-1]), c[-1]) for c in combos])
+        previous = combos
+    return chains
 
 
 class PolynomialHarmonics:
@@ -38,24 +51,22 @@ class PolynomialHarmonics:
             for combo in itertools.combinations_with_replacement(range(3), d)
         ]
         # degree by degree: each degree-d monomial is a degree-(d-1) one times a coordinate
-        self._by_degree: list[tuple[Tensor, Tensor]] = []
-        self._chains: list[list[tuple[int, int]]] = []  # the same, as (parent, axis) ints
-        previous = [()]
-        for d in range(1, lmax + 1):
-            combos = list(itertools.combinations_with_replacement(range(3), d))
-            chain = [(previous.index(c[:-1]), c[-1]) for c in combos]
-            self._chains.append(chain)
-            parent = torch.tensor([p for p, _ in chain])
-            axis = torch.tensor([a for _, a in chain])
-            self._by_degree.append((parent, axis))
-            previous = combos
+        self._chains = monomial_chains(3, lmax)  # as (parent, axis) ints
+        self._by_degree: list[tuple[Tensor, Tensor]] = [
+            (torch.tensor([p for p, _ in chain]), torch.tensor([a for _, a in chain]))
+            for chain in self._chains
+        ]
         self.lmin = lmin
         self._cast: dict = {}
         generator = torch.Generator().manual_seed(0)
         sample = torch.randn(256, 3, generator=generator, dtype=torch.float64)
         target = o3.spherical_harmonics(self.irreps, sample, False, normalization="component")
         basis = self._monomials_slow(sample)
-        self._coefficients = torch.linalg.lstsq(basis, target).solution  # (T, dim)
+        coefficients = torch.linalg.lstsq(basis, target).solution  # (T, dim)
+        # the exact coefficients are sparse (degree-d monomials feed degree-d harmonics only,
+        # and not all of them); the fit leaves ~1e-17 there, which would make every product
+        # with them dense work
+        self._coefficients = torch.where(coefficients.abs() < 1e-12, 0.0, coefficients)
         residual = (basis @ self._coefficients - target).abs().max()
         if residual > 1e-10:
             raise RuntimeError(f"harmonic fit is not exact (residual {residual:.2e})")

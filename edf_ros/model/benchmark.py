@@ -123,7 +123,7 @@ def run_benchmark(
         A dict of plain numbers (ms) and sizes.
     """
     torch.manual_seed(seed)
-    model = EDFModel(config).eval()
+    model = EDFModel(config).eval().requires_grad_(False)  # as the policy samples
     scene = synthetic_scene(scene_points, config.scene_voxel_size_m or 0.017, seed)
     grasp = synthetic_grasp(grasp_points, config.grasp_voxel_size_m or 0.014, seed + 1)
     result: dict[str, Any] = {

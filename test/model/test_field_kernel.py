@@ -4,12 +4,14 @@ The kernel serves every field evaluation whose per-point features need no gradie
 (sampling), so the energy's symmetries are checked again on that path.
 """
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
 import pytest
 import torch
 
+from edf_ros.geometry import so3_exp
 from edf_ros.model import _field_kernel as field_kernel
 from edf_ros.model._neighbors import CellGrid
 
@@ -76,6 +78,69 @@ def test_kernel_field_and_its_gradient_equal_the_torch_path(name, monkeypatch):
     assert grad_torch.abs().max() > 1e-3
 
 
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_kernel_energy_and_its_gradients_equal_the_torch_path(name, monkeypatch):
+    """Sampling's whole energy is one compiled pass (field, rotated query descriptors,
+    weighted mismatch); its gradients in the poses (through the Wigner matrices too), the
+    query weights and the channel weights are the torch path's."""
+    model = helpers.make_model(MODELS[name]())
+    scene, grasp, poses, _ = helpers.clouds(seed=6)
+    with torch.no_grad():
+        scene_encoding = model.encode_scene_points(*scene)
+        grasp_encoding = model.encode_grasp_points(*grasp)
+    far = poses[:2].clone()
+    far[:, :3, 3] += torch.tensor([2.0, 0.0, 0.0], dtype=F64)  # 2 m away: the vacuum only
+    poses = torch.cat((poses, far))
+
+    def energy_and_gradients(path):
+        monkeypatch.setenv("EDF_FIELD_KERNEL", path)
+        leaf = poses.clone().requires_grad_(True)
+        weights = grasp_encoding.weights.clone().requires_grad_(True)
+        grasp = dataclasses.replace(grasp_encoding, weights=weights)
+        energy = model.energy(leaf, scene_encoding, grasp)
+        probe = torch.linspace(0.5, 1.5, len(energy), dtype=F64)
+        grads = torch.autograd.grad((energy * probe).sum(), (leaf, weights, model.channel_logits))
+        return energy.detach(), *grads
+
+    calls = []
+    original = field_kernel.pose_energy
+    monkeypatch.setattr(field_kernel, "pose_energy", lambda *a: calls.append(1) or original(*a))
+    torch_path = energy_and_gradients("torch")
+    assert not calls
+    kernel_path = energy_and_gradients("kernel")
+    assert calls, "the kernel path was not taken"
+    for kernel_value, torch_value in zip(kernel_path, torch_path, strict=True):
+        assert torch_value.abs().max() > 1e-3
+        helpers.assert_rel_close(kernel_value, torch_value, 1e-12)
+    assert kernel_path[0][:-2].std() > 1e-3
+    assert torch.allclose(kernel_path[0][-2:], kernel_path[0][-1], rtol=0, atol=1e-12)
+
+
+def test_training_loss_keeps_the_torch_path():
+    """Encodings that carry parameter gradients (the loss) must reach the encoders."""
+    model = helpers.make_model(MODELS["place"]())
+    scene, grasp, poses, _ = helpers.clouds(seed=6)
+    scene_encoding = model.encode_scene_points(*scene)
+    grasp_encoding = model.encode_grasp_points(*grasp)
+    posed = poses[:, None, :3, 3].expand(-1, len(grasp_encoding.weights), -1) * 100
+    wigner = model.wigner.packed(poses[:, :3, :3])
+    lam = model.channel_weights()
+    assert (
+        model.key_field.pose_energy(
+            scene_encoding.key,
+            posed,
+            wigner,
+            grasp_encoding.descriptors,
+            grasp_encoding.weights,
+            lam,
+        )
+        is None
+    )
+    energy = model.energy(poses, scene_encoding, grasp_encoding).sum()
+    energy.backward()
+    assert model.scene_encoder.parameters().__next__().grad is not None
+
+
 @pytest.mark.parametrize("name", ["pick", "place"])
 def test_left_equivariance_on_the_kernel_path(name):
     model = helpers.make_model(MODELS[name]())
@@ -103,6 +168,28 @@ def test_kernel_pose_gradient_matches_finite_differences():
         return model.energy(moved, scene_encoding, grasp_encoding).sum()
 
     (grad,) = torch.autograd.grad(total(translation), translation)
+    step = 1e-6
+    numeric = torch.stack(
+        [(total(step * e) - total(-step * e)) / (2 * step) for e in torch.eye(3, dtype=F64)]
+    ).detach()
+    assert grad.abs().max() > 1e-2
+    helpers.assert_rel_close(grad, numeric, 1e-6)
+
+
+def test_kernel_rotation_gradient_matches_finite_differences():
+    model = helpers.make_model(MODELS["place"]())
+    scene, grasp, poses, _ = helpers.clouds(seed=4)
+    with torch.no_grad():
+        scene_encoding = model.encode_scene_points(*scene)
+        grasp_encoding = model.encode_grasp_points(*grasp)
+    omega = torch.zeros(3, dtype=F64, requires_grad=True)
+
+    def total(w):
+        turned = poses.clone()
+        turned[:, :3, :3] = so3_exp(w.expand(len(poses), 3)) @ poses[:, :3, :3]
+        return model.energy(turned, scene_encoding, grasp_encoding).sum()
+
+    (grad,) = torch.autograd.grad(total(omega), omega)
     step = 1e-6
     numeric = torch.stack(
         [(total(step * e) - total(-step * e)) / (2 * step) for e in torch.eye(3, dtype=F64)]
@@ -174,3 +261,61 @@ def test_without_a_compiler_the_field_warns_once_and_runs_on_the_torch_path(monk
     assert field_kernel.kernel() is None  # remembered: no second build, no second warning
     monkeypatch.setenv("EDF_FIELD_KERNEL", "torch")
     assert torch.equal(phi, model.key_field(encoded, positions))
+
+
+def test_pose_energy_refuses_query_gradients_and_bad_layouts():
+    model = helpers.make_model(MODELS["place"]())
+    frozen = frozen_scene(model)
+    field = model.key_field
+    queries = 3
+    x = torch.zeros(2 * queries, 3, dtype=F64)
+    psi = torch.randn(queries, field.irreps_out.dim, dtype=F64)
+    weights = torch.full((queries,), 1 / queries, dtype=F64)
+    lam = torch.ones(field.irreps_out.dim, dtype=F64)
+    wigner = model.wigner.packed(torch.eye(3, dtype=F64).expand(2, 3, 3))
+
+    def call(psi=psi, wigner=wigner, blocks=field._blocks, x=x):
+        return field_kernel.pose_energy(
+            x,
+            frozen.grid,
+            frozen.scalars,
+            frozen.descriptors,
+            field._recursion,
+            frozen.directional_matrix,
+            frozen.vacuum,
+            float(frozen.kappa),
+            wigner,
+            blocks,
+            psi,
+            weights,
+            lam,
+        )
+
+    assert call().shape == (2,)
+    with pytest.raises(ValueError, match="poses and weights only"):
+        call(psi=psi.clone().requires_grad_(True))
+    with pytest.raises(RuntimeError, match="lacks a degree"):
+        call(wigner=wigner[:, :9].contiguous())
+    with pytest.raises(RuntimeError, match="outside the descriptor"):
+        call(blocks=field._blocks + torch.tensor([1, 0, 0]))
+    with pytest.raises(RuntimeError, match="above the kernel's maximum"):
+        call(blocks=torch.tensor([[0, 1, 6]]))
+    with pytest.raises(RuntimeError, match="Q per pose"):
+        call(x=x[:-1])
+
+
+def test_kernel_cell_rows_equal_the_grids():
+    """The kernel looks up each position's candidate row itself: the same rows, and row 0
+    (no candidates) outside the grid and for non-finite positions."""
+    frozen = frozen_scene(helpers.make_model(MODELS["place"]()))
+    g = torch.Generator().manual_seed(8)
+    positions = torch.cat(
+        (
+            helpers.ball(500, 0.05, g) * 100,
+            torch.tensor([[1e4, 0.0, 0.0], [-1e4, -1e4, -1e4], [float("nan"), 0.0, 0.0]]),
+        )
+    )
+    rows = field_kernel.cell_rows(frozen.grid, positions)
+    expected = frozen.grid.cell_rows(positions[:-1])
+    assert torch.equal(rows[:-1], expected)
+    assert (expected[:500] > 0).any() and (rows[-3:] == 0).all()
