@@ -156,6 +156,24 @@ def test_wigner_is_e3nn_representation():
         assert torch.allclose(ours[l][2] @ ours[l][2].T, eye, atol=1e-12)
 
 
+def test_wigner_polynomial_is_the_directions_formula_on_any_matrix():
+    """One polynomial in R's entries, fitted once: the same function as Y_l(R V) Y_l(V)^+
+    on every matrix (so also the same gradient off the rotations), packed as the kernel
+    reads it."""
+    from edf_ros.model._wigner import _by_directions
+
+    matrices = torch.randn(50, 3, 3, generator=torch.Generator().manual_seed(3), dtype=F64)
+    wigner = WignerD(3)
+    packed = wigner.packed(matrices)
+    assert packed.shape == (50, wigner.packed_size) == (50, 9 + 25 + 49)
+    assert torch.equal(packed[:, :9], matrices.flatten(1))
+    assert torch.allclose(packed[:, 9:], _by_directions(3, matrices), atol=1e-10)
+    blocks = wigner.unpack(packed)
+    assert [b.shape[1:] for b in blocks] == [(1, 1), (3, 3), (5, 5), (7, 7)]
+    assert WignerD(0).packed(matrices).shape == (50, 0)
+    assert torch.equal(WignerD(1).packed(matrices), matrices.flatten(1))
+
+
 def test_polynomial_harmonics_equal_e3nn():
     harmonics = PolynomialHarmonics(1, 3)
     x = torch.randn(100, 3, dtype=F64) * 2

@@ -154,42 +154,32 @@ def test_left_equivariance_on_the_kernel_path(name):
     helpers.assert_rel_close(after, before, 1e-9)
 
 
-def test_kernel_pose_gradient_matches_finite_differences():
+def _shifted(poses, shift):
+    moved = poses.clone()
+    moved[:, :3, 3] = moved[:, :3, 3] + shift
+    return moved
+
+
+def _turned(poses, omega):
+    turned = poses.clone()
+    turned[:, :3, :3] = so3_exp(omega.expand(len(poses), 3)) @ poses[:, :3, :3]
+    return turned
+
+
+@pytest.mark.parametrize("motion", [_shifted, _turned], ids=["translation", "rotation"])
+def test_kernel_pose_gradient_matches_finite_differences(motion):
+    """The rotation's gradient runs through the kernel's Wigner-matrix gradient."""
     model = helpers.make_model(MODELS["place"]())
     scene, grasp, poses, _ = helpers.clouds(seed=4)
     with torch.no_grad():
         scene_encoding = model.encode_scene_points(*scene)
         grasp_encoding = model.encode_grasp_points(*grasp)
-    translation = torch.zeros(3, dtype=F64, requires_grad=True)
 
-    def total(shift):
-        moved = poses.clone()
-        moved[:, :3, 3] = moved[:, :3, 3] + shift
-        return model.energy(moved, scene_encoding, grasp_encoding).sum()
+    def total(step):
+        return model.energy(motion(poses, step), scene_encoding, grasp_encoding).sum()
 
-    (grad,) = torch.autograd.grad(total(translation), translation)
-    step = 1e-6
-    numeric = torch.stack(
-        [(total(step * e) - total(-step * e)) / (2 * step) for e in torch.eye(3, dtype=F64)]
-    ).detach()
-    assert grad.abs().max() > 1e-2
-    helpers.assert_rel_close(grad, numeric, 1e-6)
-
-
-def test_kernel_rotation_gradient_matches_finite_differences():
-    model = helpers.make_model(MODELS["place"]())
-    scene, grasp, poses, _ = helpers.clouds(seed=4)
-    with torch.no_grad():
-        scene_encoding = model.encode_scene_points(*scene)
-        grasp_encoding = model.encode_grasp_points(*grasp)
-    omega = torch.zeros(3, dtype=F64, requires_grad=True)
-
-    def total(w):
-        turned = poses.clone()
-        turned[:, :3, :3] = so3_exp(w.expand(len(poses), 3)) @ poses[:, :3, :3]
-        return model.energy(turned, scene_encoding, grasp_encoding).sum()
-
-    (grad,) = torch.autograd.grad(total(omega), omega)
+    zero = torch.zeros(3, dtype=F64, requires_grad=True)
+    (grad,) = torch.autograd.grad(total(zero), zero)
     step = 1e-6
     numeric = torch.stack(
         [(total(step * e) - total(-step * e)) / (2 * step) for e in torch.eye(3, dtype=F64)]
