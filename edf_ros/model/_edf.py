@@ -67,10 +67,11 @@ gradient about twice that. Where nothing but the poses (and weights) needs a
 gradient, that whole per-pose step (grid lookup, field, rotated query
 descriptors, weighted mismatch, and the gradients in positions, D(R) and the
 weights) is one compiled pass (``_field_kernel.pose_energy``): 1,000 place
-poses with their gradient in about 18 ms on 2 cores. The price: the field between points is a
-normalised blend of point features plus offset-harmonics terms, not a full
-learned convolution; and the place query points are attention centroids
-(one cheap equivariant choice) rather than a sampled density.
+poses with their gradient in about 18 ms on 2 cores. The price: the field
+between points is a normalised blend of point features plus offset-harmonics
+terms, not a full learned convolution; and the place query points are
+attention centroids (one cheap equivariant choice) rather than a sampled
+density.
 
 Locality. On the scene side E depends only on scene points within
 ``receptive_radius_m`` of the posed query points. On the grasp side the

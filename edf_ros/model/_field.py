@@ -67,6 +67,9 @@ class PointFeatures:
         directional_matrix: (C * T, D) the directional channels' map from the summed
             (scalar x monomial) products to the descriptor (T monomials of degrees 1..lmax:
             harmonics coefficients and per-degree channel mix in one matrix); None if C = 0.
+        directional_compressed: the same matrix's nonzeros, without gradients, by row and
+            by column, as :func:`~edf_ros.model._field_kernel.pose_energy` reads them
+            (of a (0, D) matrix if C = 0).
     """
 
     points_cm: Tensor
@@ -76,6 +79,7 @@ class PointFeatures:
     kappa: Tensor
     vacuum: Tensor
     directional_matrix: Tensor | None = None
+    directional_compressed: tuple[Tensor, ...] = ()
 
     def detached(self) -> PointFeatures:
         """The same encoding cut from the autograd graph (for chains on a frozen model)."""
@@ -88,6 +92,7 @@ class PointFeatures:
             self.kappa.detach(),
             self.vacuum.detach(),
             None if matrix is None else matrix.detach(),
+            self.directional_compressed,
         )
 
 
@@ -150,6 +155,7 @@ class DescriptorField(nn.Module):
         dim = self.irreps_out.dim
         log_weight = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim : dim + 1] / _MAX_LOG_WEIGHT)
         kappa = torch.exp(self.log_kappa).to(features.dtype)
+        matrix = self._directional_matrix(features.dtype) if self.directional_channels else None
         return PointFeatures(
             points_cm=points_cm,
             descriptors=features[:, :dim].contiguous(),
@@ -157,9 +163,10 @@ class DescriptorField(nn.Module):
             grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
             kappa=kappa,
             vacuum=kappa * self.vacuum_vector(features.dtype),
-            directional_matrix=self._directional_matrix(features.dtype)
-            if self.directional_channels
-            else None,
+            directional_matrix=matrix,
+            directional_compressed=field_kernel.compressed(
+                features.new_zeros(0, dim) if matrix is None else matrix.detach()
+            ),
         )
 
     def vacuum_vector(self, dtype: torch.dtype) -> Tensor:
@@ -277,9 +284,7 @@ class DescriptorField(nn.Module):
             encoded.scalars if directional else encoded.scalars[:, :1],
             encoded.descriptors,
             self._recursion,
-            encoded.directional_matrix
-            if directional
-            else encoded.descriptors.new_zeros(0, encoded.descriptors.shape[1]),
+            encoded.directional_compressed,
             encoded.vacuum,
             float(encoded.kappa),
             wigner,

@@ -16,8 +16,10 @@ channel weights, in one pass, so a sampling step holds no (positions x descripto
 tensor. Work is handed to the threads in small chunks as they come free: on a shared
 machine one core is often slower, and an even split waits for it (place energy with
 its gradient for 1,000 poses, one process each: 18-32 ms over nine with an even split,
-19-21 ms over six with chunks). It is built with torch's C++ extension tools on first use (about
-30 s, needs a C++ compiler and ninja; ``make setup`` builds it) and cached. If it cannot
+19-21 ms over six with chunks).
+
+The kernel is built with torch's C++ extension tools on first use (about 30 s, needs a
+C++ compiler and ninja; ``make setup`` builds it) and cached. If it cannot
 be built, the field warns once and stays on the torch path. ``EDF_FIELD_KERNEL=torch``
 forces the torch path (to compare, or on a machine without a compiler).
 """
@@ -37,6 +39,7 @@ from edf_ros.model._neighbors import CellGrid
 __all__ = [
     "build_directory",
     "cell_rows",
+    "compressed",
     "field_sums",
     "kernel",
     "kernel_enabled",
@@ -197,7 +200,7 @@ def pose_energy(
     scalars: Tensor,
     descriptors: Tensor,
     recursion: tuple[Tensor, Tensor],
-    directional_matrix: Tensor,
+    directional: tuple[Tensor, ...],
     vacuum: Tensor,
     kappa: float,
     wigner: Tensor,
@@ -214,8 +217,8 @@ def pose_energy(
     Args:
         positions: (B * Q, 3) posed query points, pose-major, the grid's unit.
         grid, scalars, descriptors, recursion: as for :func:`field_sums`.
-        directional_matrix: (C * T, D), (0, D) without directional channels (sparse:
-            degree-l monomials feed type-l columns only; the kernel reads its nonzeros).
+        directional: :func:`compressed` of the (C * T, D) directional matrix ((0, D)
+            without directional channels).
         vacuum: (D,) kappa times the vacuum descriptor.
         kappa: the vacuum's weight.
         wigner: (B, W) each pose's D^1, D^2, ... D^lmax, row-major, concatenated.
@@ -229,11 +232,10 @@ def pose_energy(
         ``channel_weights`` (the point features and ``query_descriptors`` must not need
         gradients: training's loss takes the torch path).
     """
-    for tensor in (scalars, descriptors, directional_matrix, vacuum, query_descriptors):
+    for tensor in (scalars, descriptors, *directional, vacuum, query_descriptors):
         if tensor.requires_grad:
             raise ValueError("pose_energy differentiates poses and weights only (torch path)")
     _check_table(grid)
-    # G's nonzeros by row (for the gradient) and by column (for the field): both gather
     field = (
         cell_rows(grid, positions),
         grid.table,
@@ -242,8 +244,7 @@ def pose_energy(
         descriptors.contiguous(),
         *recursion,
         grid.radius,
-        *_sparse_rows(directional_matrix),
-        *_sparse_rows(directional_matrix.t()),
+        *directional,
         vacuum.contiguous(),
         float(kappa),
     )
@@ -266,6 +267,15 @@ def cell_rows(grid: CellGrid, positions: Tensor) -> Tensor:
         grid.dims,
         grid.cell,
     )
+
+
+def compressed(matrix: Tensor) -> tuple[Tensor, ...]:
+    """A (R, D) matrix's nonzeros by row (for the kernel's gradient) and by column (for
+    its field), each as pointers, indices and values, so that both sums gather. The
+    directional matrix is sparse: degree-l monomials feed type-l columns only (188 of
+    2,812 entries in the place model; read dense, a pass over #4's 1,000 poses took 20
+    ms instead of 15)."""
+    return (*_sparse_rows(matrix), *_sparse_rows(matrix.t()))
 
 
 def _sparse_rows(matrix: Tensor) -> tuple[Tensor, Tensor, Tensor]:

@@ -271,7 +271,7 @@ def test_pose_energy_refuses_query_gradients_and_bad_layouts():
             frozen.scalars,
             frozen.descriptors,
             field._recursion,
-            frozen.directional_matrix,
+            frozen.directional_compressed,
             frozen.vacuum,
             float(frozen.kappa),
             wigner,
