@@ -347,9 +347,11 @@ void pose_kernel(const Inputs<scalar_t>& in, const PoseInputs<scalar_t>& pose, s
     Neighbours<scalar_t> nb;
     std::vector<scalar_t> buffer;
   };
-  auto init = [&] { return State{Neighbours<scalar_t>(in.K), std::vector<scalar_t>(3 * D + 2 * CT)}; };
-  parallel_chunks(B, std::max<int64_t>(1, kGrain / Q), init, [&](State& state, int64_t begin,
-                                                                   int64_t end) {
+  auto init = [&] {
+    return State{Neighbours<scalar_t>(in.K), std::vector<scalar_t>(3 * D + 2 * CT)};
+  };
+  const int64_t grain = std::max<int64_t>(1, kGrain / Q);  // poses per chunk
+  parallel_chunks(B, grain, init, [&](State& state, int64_t begin, int64_t end) {
     Neighbours<scalar_t>& nb = state.nb;
     scalar_t* __restrict__ phi = state.buffer.data();
     scalar_t* __restrict__ gphi = phi + D;
@@ -576,14 +578,17 @@ std::vector<torch::Tensor> pose_energy(torch::Tensor positions, torch::Tensor ro
   const int64_t W = wigner.size(1);
   TORCH_CHECK(blocks.dim() == 2 && blocks.size(1) == 3, "blocks must be (n, 3)");
   const int64_t* bl = blocks.data_ptr<int64_t>();
+  int64_t covered = 0;  // the blocks must tile the descriptor, in order
   for (int64_t i = 0; i < blocks.size(0); ++i) {
     const int64_t start = bl[3 * i], mul = bl[3 * i + 1], l = bl[3 * i + 2];
-    TORCH_CHECK(start >= 0 && mul >= 0 && l >= 0 && start + mul * (2 * l + 1) <= D,
+    TORCH_CHECK(start == covered && mul >= 0 && l >= 0 && start + mul * (2 * l + 1) <= D,
                 "irrep block outside the descriptor");
+    covered = start + mul * (2 * l + 1);
     TORCH_CHECK(l <= kMaxDegree, "descriptor degree above the kernel's maximum");
     TORCH_CHECK(l == 0 || wigner_offset(l) + (2 * l + 1) * (2 * l + 1) <= W,
                 "wigner lacks a degree of the descriptor");
   }
+  TORCH_CHECK(covered == D, "the irrep blocks must cover the descriptor");
   auto options = positions.options();
   auto energy = torch::empty({B}, options);
   auto per_query = torch::empty({M}, options);

@@ -288,6 +288,8 @@ def test_pose_energy_refuses_query_gradients_and_bad_layouts():
         call(wigner=wigner[:, :9].contiguous())
     with pytest.raises(RuntimeError, match="outside the descriptor"):
         call(blocks=field._blocks + torch.tensor([1, 0, 0]))
+    with pytest.raises(RuntimeError, match="must cover the descriptor"):
+        call(blocks=field._blocks[:-1].contiguous())
     with pytest.raises(RuntimeError, match="above the kernel's maximum"):
         call(blocks=torch.tensor([[0, 1, 6]]))
     with pytest.raises(RuntimeError, match="Q per pose"):
