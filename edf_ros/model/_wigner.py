@@ -68,9 +68,10 @@ class WignerD(nn.Module):
         self.lmax = lmax
         # Plain float64 attributes, not buffers: Module.to(float64) on a float32 buffer
         # would keep float32 rounding; these are cast on first use per dtype (cached).
+        # monomials of R's entries of degrees 2..lmax (degree 1: the entries themselves)
         self._chains = [
             (torch.tensor([p for p, _ in c]), torch.tensor([a for _, a in c]))
-            for c in monomial_chains(9, lmax)
+            for c in monomial_chains(9, lmax)[1:]
         ]
         self._coefficients = None  # (monomials of degrees 2..lmax, packed l >= 2 entries)
         self._cast: dict = {}
@@ -90,7 +91,7 @@ class WignerD(nn.Module):
     def _monomials(entries: Tensor, chains) -> Tensor:
         """(B, 9) entries -> (B, T) their monomials of degrees 2..lmax."""
         degree, kept = entries, []
-        for parent, axis in chains[1:]:
+        for parent, axis in chains:
             degree = degree.index_select(-1, parent) * entries.index_select(-1, axis)
             kept.append(degree)
         return torch.cat(kept, dim=-1)
