@@ -138,7 +138,7 @@ def test_training_loss_keeps_the_torch_path():
     )
     energy = model.energy(poses, scene_encoding, grasp_encoding).sum()
     energy.backward()
-    assert model.scene_encoder.parameters().__next__().grad is not None
+    assert next(model.scene_encoder.parameters()).grad is not None
 
 
 @pytest.mark.parametrize("name", ["pick", "place"])
