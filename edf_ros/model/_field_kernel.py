@@ -87,7 +87,9 @@ def kernel():
         module = cpp_extension.load(
             _NAME,
             [str(_SOURCE)],
-            extra_cflags=["-O3", "-fopenmp"],  # at::parallel_for is OpenMP
+            # OpenMP for the threads; unrolling made #4's place benchmark about 4% faster
+            # with the same values bit for bit (it does not reassociate)
+            extra_cflags=["-O3", "-fopenmp", "-funroll-loops"],
             build_directory=None if directory is None else str(directory),
             verbose=False,
         )
