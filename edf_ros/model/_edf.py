@@ -423,13 +423,14 @@ class EDFModel(nn.Module):
         posed = query @ rotation.transpose(1, 2) + translation[:, None, :]  # (B, K, 3)
         batch, num_query = posed.shape[:2]
         wigner = self.wigner.packed(rotation)  # (B, W): D^1..D^lmax of every pose
+        lam = self.channel_weights()
         energy = self.key_field.pose_energy(
             scene.key,
             posed,
             wigner,
             grasp.descriptors,
             grasp.weights / self.config.temperature,
-            self.channel_weights(),
+            lam,
         )
         if energy is not None:  # sampling: the compiled kernel
             return energy
@@ -437,7 +438,7 @@ class EDFModel(nn.Module):
         target = rotate_irreps(
             self.irreps_descriptor, self.wigner.unpack(wigner), grasp.descriptors
         )
-        per_query = ((phi - target).square() * self.channel_weights()).sum(-1)  # (B, K)
+        per_query = ((phi - target).square() * lam).sum(-1)  # (B, K)
         return (per_query @ grasp.weights) / self.config.temperature
 
     def aligned_poses(

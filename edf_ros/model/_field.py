@@ -277,11 +277,10 @@ class DescriptorField(nn.Module):
             return None
         if any(c is not None and c.requires_grad for c in constants):
             return None
-        directional = encoded.directional_matrix is not None
         return field_kernel.pose_energy(
             positions_cm.reshape(-1, 3),
             encoded.grid,
-            encoded.scalars if directional else encoded.scalars[:, :1],
+            encoded.scalars,
             encoded.descriptors,
             self._recursion,
             encoded.directional_compressed,
@@ -308,7 +307,7 @@ class DescriptorField(nn.Module):
         total, numerator, sums = field_kernel.field_sums(
             positions_cm,
             encoded.grid,
-            encoded.scalars if directional else encoded.scalars[:, :1],
+            encoded.scalars,  # (N, 1) without directional channels
             encoded.descriptors,
             self._recursion,
         )

@@ -275,8 +275,8 @@ def compressed(matrix: Tensor) -> tuple[Tensor, ...]:
     """A (R, D) matrix's nonzeros by row (for the kernel's gradient) and by column (for
     its field), each as pointers, indices and values, so that both sums gather. The
     directional matrix is sparse: degree-l monomials feed type-l columns only (188 of
-    2,812 entries in the place model; read dense, a pass over #4's 1,000 poses took 20
-    ms instead of 15)."""
+    2,812 entries in the place model; read dense, an earlier per-position version of the
+    pass over #4's 1,000 poses took 20.6 ms instead of 14.6)."""
     return (*_sparse_rows(matrix), *_sparse_rows(matrix.t()))
 
 
