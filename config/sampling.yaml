@@ -109,7 +109,7 @@ train_mcmc_persistent:
 
 # Model-sample negatives of the contrastive training estimator (num_chains is set by
 # train.yaml's negatives.num_model): short chains, cheap, on the current model.
-train_negatives:
+train_negatives: &train_negatives
   num_chains: 32
   init_candidates: 1000        # surface-anchored starts: find the spurious minima on surfaces
   init_offset_std_m: 0.02
@@ -128,6 +128,15 @@ train_negatives:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
+
+# `train_negatives` with the place chains started as inference starts them: from the
+# model's descriptor-matched poses (with `negatives.model_aligned_starts`) and with query
+# points put on the best-matching scene points (`matched_anchors`), so the minima the
+# policy's sampler finds are pushed up. Used by train.yaml's `place_matched` sections.
+train_negatives_matched:
+  <<: *train_negatives
+  matched_starts: true
+  matched_anchors: 256
 
 # `default`, with the merged poses ranked by the mean energy of 32 poses drawn around each
 # (3 mm, 0.05 rad): a wide well above a narrow spike. `full`, 100 trials, same seeds (the

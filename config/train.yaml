@@ -45,7 +45,7 @@ place: &place
   learning_rate: 0.01          # mug place, 11 trials: 0.005 -> 0.2-0.27, 0.01 -> 6/11
   estimator: contrastive        # or `mcmc`: the paper's estimator (see pick_mcmc below)
   temperature: 1.0
-  negatives:
+  negatives: &place_negatives
     num_near: 128
     num_far: 96
     # no finer scale: a 5 mm / 6 deg neighbour of a rim grasp is as good a grasp, and
@@ -87,6 +87,28 @@ place_plate: &place_plate
 place_plate_average:
   <<: *place_plate
   weight_average_decay: 0.95
+
+# Place with the model-sample negatives started as inference starts (sampling.yaml
+# `train_negatives_matched`). Measured on 2026-12-18 (session 20), after expert picks:
+# - bottle (`place_plate_matched`), `upright`, validation seeds 300000-300059: 26 of 60
+#   placed, as `place_plate` (26); trained 450 iterations 22, and 19 with the paper's
+#   sampling schedule. At 450 iterations the demonstration is the lowest energy the
+#   sampler finds on 6 of its 10 training scenes (`place_plate`: 1 of 10), but the
+#   default sampler then misses that mode on 4 of them;
+# - mug (`place_matched` with `place_peg`, 450 iterations), `full`, seeds
+#   300000-300079: 37 of 76 against 58 of 76.
+# So not used by the shipped models.
+# `edf train --train-section place=place_matched` (place_plate_matched for the plates).
+place_matched:
+  <<: *place
+  negatives: &matched_negatives
+    <<: *place_negatives
+    model_sampler: train_negatives_matched
+    model_aligned_starts: true
+
+place_plate_matched:
+  <<: *place_plate
+  negatives: *matched_negatives
 
 # The paper's estimator: loss E(demo) - mean E(negatives), the negatives being the end
 # states of 64 short MCMC chains on the current model (config/sampling.yaml `train_mcmc`:

@@ -248,7 +248,9 @@ class _StageRun:
         self, box, scene_encoding, grasp_encoding, generator, sampler, initial_poses=None
     ):
         """Final states of chains on the current model (no gradient to it): short runs, or
-        continued from ``initial_poses`` (persistent chains)."""
+        continued from ``initial_poses`` (persistent chains). Their starts follow
+        ``sampler`` as the policy's do (``init_candidates``, ``matched_starts`` with
+        ``negatives.model_aligned_starts``, ``matched_anchors`` for place)."""
         frozen_scene = SceneEncoding(key=scene_encoding.key.detached())
         frozen_grasp = GraspEncoding(
             grasp_encoding.query_points_cm.detach(),
@@ -271,6 +273,12 @@ class _StageRun:
                     matched=sampler.matched_starts,
                 )
         place = self.model.config.mode == "place"
+        pairs = None
+        if initial_poses is None and place and sampler.matched_anchors:
+            with torch.no_grad():  # as the policy starts them: query points on matching points
+                pairs = self.model.matched_pairs(
+                    frozen_scene, frozen_grasp, sampler.matched_anchors
+                )
         result = sample_poses(
             energy,
             sampler,
@@ -281,6 +289,7 @@ class _StageRun:
             start_pool=pool,
             anchor_body_points=frozen_grasp.query_points_m if place else None,
             initial_poses=initial_poses,
+            anchor_pairs=pairs,
         )
         return result.chain_poses.detach()
 

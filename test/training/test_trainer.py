@@ -182,6 +182,45 @@ def test_model_negatives_can_start_from_the_aligned_pool(examples, tmp_path, mon
     assert with_pool is not None and with_pool.shape[1:] == (4, 4) and len(with_pool) > 0
 
 
+def test_place_negatives_start_on_matched_pairs_as_the_sampler_says(
+    examples, tmp_path, monkeypatch
+):
+    """A negative sampler with ``matched_anchors`` starts the place chains with query
+    points on the best-matching scene points, as the policy's sampler does; without it
+    the chains get no pairs."""
+    from edf_ros.policy import load_sampler_config
+    from edf_ros.training import trainer
+
+    pairs = []
+    original = trainer.sample_poses
+
+    def recording(*args, **kwargs):
+        pairs.append(kwargs.get("anchor_pairs"))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "sample_poses", recording)
+    rng = np.random.default_rng(1)
+    grasp = PointCloud(rng.uniform(-0.02, 0.02, (150, 3)) + [0, 0, 0.03], np.full((150, 3), 0.3))
+    place_examples = [dataclasses.replace(e, grasp=grasp) for e in examples]
+    for anchors in (0, 16):
+        torch.manual_seed(0)
+        sampler = dataclasses.replace(
+            load_sampler_config("train_negatives"), matched_anchors=anchors, num_chains=8
+        )
+        config = TrainConfig(
+            iterations=1, negatives=NegativeConfig(num_near=8, num_far=8, num_model=8)
+        )
+        log = train_stage(
+            EDFModel(small_model_config("place")), place_examples[:1], config,
+            tmp_path / str(anchors), "place", progress=False, negative_sampler=sampler,
+        )  # fmt: skip
+        assert np.isfinite(log[0]["loss"])
+    without, with_pairs = pairs
+    assert without is None
+    scene_points, body_points = with_pairs
+    assert scene_points.shape == body_points.shape == (16, 3)
+
+
 @pytest.mark.slow
 def test_weight_average_is_what_the_checkpoint_holds_and_resumes(examples, tmp_path, monkeypatch):
     from edf_ros.training import trainer
@@ -231,6 +270,7 @@ def test_every_shipped_training_section_loads_and_the_averaged_ones_differ_only_
     import yaml
 
     from edf_ros.config import load_config
+    from edf_ros.policy import load_sampler_config
 
     path = Path(__file__).parents[2] / "config" / "train.yaml"
     sections = {
@@ -248,6 +288,16 @@ def test_every_shipped_training_section_loads_and_the_averaged_ones_differ_only_
     plain = dataclasses.replace(place_mcmc, estimator="contrastive", mcmc_energy_l2=0.0)
     assert plain == sections["place"]
     assert sections["pick_pcd"].mcmc_persistent and not sections["pick_mcmc"].mcmc_persistent
+    # negatives started as inference starts: only the negatives' sampler and starts changed
+    for matched, base in (("place_matched", "place"), ("place_plate_matched", "place_plate")):
+        negatives = dataclasses.replace(
+            sections[matched].negatives,
+            model_sampler="train_negatives",
+            model_aligned_starts=False,
+        )
+        assert dataclasses.replace(sections[matched], negatives=negatives) == sections[base]
+        sampler = load_sampler_config(sections[matched].negatives.model_sampler)
+        assert sampler.matched_anchors > 0 and sampler.matched_starts
 
 
 def tiny_chains():
