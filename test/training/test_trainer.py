@@ -153,19 +153,25 @@ def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path)
         TrainConfig(demo_energy_weight=-1.0)
 
 
-def test_model_negatives_can_start_from_the_aligned_pool(examples, tmp_path, monkeypatch):
-    """``model_aligned_starts``: the model-sample chains get the model's descriptor-aligned
-    poses as candidate starts, as inference does; without it they get none."""
+def recorded_sampler_argument(monkeypatch, name):
+    """The list that collects keyword ``name`` of every ``sample_poses`` call the trainer
+    makes (the calls still run)."""
     from edf_ros.training import trainer
 
-    pools = []
-    original = trainer.sample_poses
+    seen, original = [], trainer.sample_poses
 
     def recording(*args, **kwargs):
-        pools.append(kwargs.get("start_pool"))
+        seen.append(kwargs.get(name))
         return original(*args, **kwargs)
 
     monkeypatch.setattr(trainer, "sample_poses", recording)
+    return seen
+
+
+def test_model_negatives_can_start_from_the_aligned_pool(examples, tmp_path, monkeypatch):
+    """``model_aligned_starts``: the model-sample chains get the model's descriptor-aligned
+    poses as candidate starts, as inference does; without it they get none."""
+    pools = recorded_sampler_argument(monkeypatch, "start_pool")
     for aligned in (False, True):
         torch.manual_seed(0)
         negatives = NegativeConfig(
@@ -189,16 +195,8 @@ def test_place_negatives_start_on_matched_pairs_as_the_sampler_says(
     points on the best-matching scene points, as the policy's sampler does; without it
     the chains get no pairs."""
     from edf_ros.policy import load_sampler_config
-    from edf_ros.training import trainer
 
-    pairs = []
-    original = trainer.sample_poses
-
-    def recording(*args, **kwargs):
-        pairs.append(kwargs.get("anchor_pairs"))
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(trainer, "sample_poses", recording)
+    pairs = recorded_sampler_argument(monkeypatch, "anchor_pairs")
     rng = np.random.default_rng(1)
     grasp = PointCloud(rng.uniform(-0.02, 0.02, (150, 3)) + [0, 0, 0.03], np.full((150, 3), 0.3))
     place_examples = [dataclasses.replace(e, grasp=grasp) for e in examples]
