@@ -88,6 +88,22 @@ place_plate_average:
   <<: *place_plate
   weight_average_decay: 0.95
 
+# Place on a plate with the query weights pulled to the points that touch the scene at
+# the demonstration (TrainConfig.contact_weight_loss). At the demonstration 20 of the
+# bottle's 24 query points sit in free space, and with nearly even weights the body's
+# points made any surface cheaper than the vacuum, so the placed bottles tilted and sank.
+# Measured on 2026-12-18, place after expert picks, validation seeds (trained with 2
+# threads):
+# - bottle `upright`, seeds 300000-300059: training seed 0 placed 43 of 60 against 26 for
+#   `place_plate` (23 trials gained, 6 lost), seed 1 16 against 8 (13 gained, 5 lost);
+#   weight 1 placed 33 and weight 20 34 (seed 0);
+# - bowl `instance`, seeds 300000-300059: 55 of 59 against 54, so the bowl keeps
+#   `place_plate`; mug (`place` with it, `place_peg` model): 52 of 76 against 58.
+# The shipped bottle place model. `edf train --train-section place=place_plate_contact`.
+place_plate_contact:
+  <<: *place_plate
+  contact_weight_loss: 5.0
+
 # Place with the model-sample negatives started as inference starts (sampling.yaml
 # `train_negatives_matched`). Measured on 2026-12-18 (session 20), after expert picks:
 # - bottle (`place_plate_matched`), `upright`, validation seeds 300000-300059: 26 of 60

@@ -99,6 +99,14 @@ class TrainConfig:
     well by inflating every energy (descriptor norms grow, the demo well narrows to a
     spike no sampler finds) as by matching descriptors at the demo; this asks for a
     match."""
+    contact_weight_loss: float = 0.0
+    """Place: add this times KL(target || query weights), the target putting weight on
+    the query points that touch the scene at the demonstration (softmax of minus their
+    distance to the nearest scene point over ``contact_scale_cm``), so the energy is
+    carried by the contact (a bottle's base, a mug's handle) rather than spread over
+    points that sit in free space."""
+    contact_scale_cm: float = 1.0
+    """Distance scale of that target, centimetres."""
     negatives: NegativeConfig = field(default_factory=NegativeConfig)
     """Negative poses of the contrastive estimator."""
     mcmc_sampler: str = "train_mcmc"
@@ -144,6 +152,8 @@ class TrainConfig:
             )
         if self.point_jitter_voxels < 0 or self.colour_jitter < 0:
             raise ValueError("jitter scales must be >= 0")
+        if not self.contact_weight_loss >= 0 or not self.contact_scale_cm > 0:
+            raise ValueError("contact_weight_loss must be >= 0 and contact_scale_cm > 0")
         if not self.demo_energy_weight >= 0:
             raise ValueError(f"demo_energy_weight must be >= 0, got {self.demo_energy_weight!r}")
         if self.estimator != "mcmc" and (self.mcmc_persistent or self.mcmc_energy_l2):

@@ -230,8 +230,23 @@ class _StageRun:
             if cfg.mcmc_energy_l2:
                 scale = energies[0] ** 2 + energies[1:].square().mean()
                 loss = loss + cfg.mcmc_energy_l2 * scale
+        kl = None
+        if cfg.contact_weight_loss and model.config.mode == "place":
+            kl = self._contact_divergence(scene, grasp_encoding, demo)
+            loss = loss + cfg.contact_weight_loss * kl
+            kl = kl.item()
         rank = (energies[1:] < energies[0]).double().mean().item()
-        return loss, energies[0].item(), energies[1:].mean().item(), rank
+        return loss, energies[0].item(), energies[1:].mean().item(), rank, kl
+
+    def _contact_divergence(self, scene, grasp_encoding, demo) -> torch.Tensor:
+        """KL(target || query weights), the target a softmax of minus each query point's
+        distance to the scene at the demonstration (``contact_scale_cm``)."""
+        posed = grasp_encoding.query_points_m.detach() @ demo[:3, :3].T + demo[:3, 3]
+        scene_xyz = torch.as_tensor(scene.xyz, dtype=posed.dtype)
+        gap_cm = torch.cdist(posed, scene_xyz).min(1).values * 100
+        target = torch.softmax(-gap_cm / self.config.contact_scale_cm, 0)
+        weights = grasp_encoding.weights
+        return (target * (target.clamp_min(1e-12).log() - weights.clamp_min(1e-12).log())).sum()
 
     def _persistent_starts(self, index, box, generator, dtype):
         """This example's chains from its last step, a share restarted (None: start afresh)."""
@@ -340,23 +355,28 @@ class _StageRun:
             len(self.examples), min(cfg.demos_per_iteration, len(self.examples)), replace=False
         )
         self.optimizer.zero_grad()
-        totals = np.zeros(4)
+        totals, divergences = np.zeros(4), []
         for index in chosen:
-            loss, demo_energy, negative_energy, rank = self._loss(int(index), rng, generator)
+            loss, demo_energy, negative_energy, rank, kl = self._loss(int(index), rng, generator)
             (loss / len(chosen)).backward()
             totals += (loss.item(), demo_energy, negative_energy, rank)
+            if kl is not None:
+                divergences.append(kl)
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), 10.0)
         self.optimizer.step()
         self._update_average()
         loss, demo_energy, negative_energy, rank = totals / len(chosen)
-        return {
+        record = {
             "iteration": iteration + 1,
             "loss": loss,
             "demo_energy": demo_energy,
             "negative_energy": negative_energy,
             "demo_rank": rank,
-            "seconds": time.perf_counter() - start,
         }
+        if divergences:  # contact_weight_loss: how far the query weights are from contact
+            record["contact_kl"] = float(np.mean(divergences))
+        record["seconds"] = time.perf_counter() - start
+        return record
 
 
 def plot_curve(log_path: Path, png_path: Path, title: str) -> None:

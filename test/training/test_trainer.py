@@ -153,6 +153,40 @@ def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path)
         TrainConfig(demo_energy_weight=-1.0)
 
 
+def place_examples(examples):
+    """The pick examples with a grasp cloud: a small grey block 3 cm beyond the fingers."""
+    rng = np.random.default_rng(1)
+    grasp = PointCloud(rng.uniform(-0.02, 0.02, (150, 3)) + [0, 0, 0.03], np.full((150, 3), 0.3))
+    return [dataclasses.replace(e, grasp=grasp) for e in examples]
+
+
+def test_contact_weight_loss_adds_the_divergence_and_pulls_the_weights_to_the_contact(
+    examples, tmp_path
+):
+    """Same seeds: the first logged loss (before any update) grows by exactly
+    weight x KL; trained with it, the query weights move towards the points that touch
+    the scene at the demonstration (the KL falls)."""
+    logs = {}
+    for weight in (0.0, 5.0):
+        torch.manual_seed(0)
+        config = TrainConfig(
+            iterations=8, learning_rate=0.02, contact_weight_loss=weight,
+            negatives=NegativeConfig(num_near=16, num_far=16, num_model=0),
+        )  # fmt: skip
+        model = EDFModel(small_model_config("place"))
+        logs[weight] = train_stage(
+            model, place_examples(examples)[:1], config, tmp_path / str(weight), "place",
+            progress=False,
+        )  # fmt: skip
+    plain, contact = logs[0.0], logs[5.0]
+    assert "contact_kl" not in plain[0]
+    assert contact[0]["contact_kl"] > 0
+    assert contact[0]["loss"] == pytest.approx(plain[0]["loss"] + 5.0 * contact[0]["contact_kl"])
+    assert contact[-1]["contact_kl"] < 0.5 * contact[0]["contact_kl"]
+    with pytest.raises(ValueError, match="contact_weight_loss"):
+        TrainConfig(contact_weight_loss=-1.0)
+
+
 def recorded_sampler_argument(monkeypatch, name):
     """The list that collects keyword ``name`` of every ``sample_poses`` call the trainer
     makes (the calls still run)."""
@@ -197,9 +231,6 @@ def test_place_negatives_start_on_matched_pairs_as_the_sampler_says(
     from edf_ros.policy import load_sampler_config
 
     pairs = recorded_sampler_argument(monkeypatch, "anchor_pairs")
-    rng = np.random.default_rng(1)
-    grasp = PointCloud(rng.uniform(-0.02, 0.02, (150, 3)) + [0, 0, 0.03], np.full((150, 3), 0.3))
-    place_examples = [dataclasses.replace(e, grasp=grasp) for e in examples]
     for anchors in (0, 16):
         torch.manual_seed(0)
         sampler = dataclasses.replace(
@@ -209,7 +240,7 @@ def test_place_negatives_start_on_matched_pairs_as_the_sampler_says(
             iterations=1, negatives=NegativeConfig(num_near=8, num_far=8, num_model=8)
         )
         log = train_stage(
-            EDFModel(small_model_config("place")), place_examples[:1], config,
+            EDFModel(small_model_config("place")), place_examples(examples)[:1], config,
             tmp_path / str(anchors), "place", progress=False, negative_sampler=sampler,
         )  # fmt: skip
         assert np.isfinite(log[0]["loss"])
