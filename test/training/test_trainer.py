@@ -132,20 +132,25 @@ def _train_until(model, examples, config, out_dir, stop_after, mcmc_sampler=None
         trainer._StageRun.save = original
 
 
+def fresh_run(examples, out_dir, mode="pick", **config):
+    """The log of a fresh small model trained from seed 0 on proposal negatives only."""
+    torch.manual_seed(0)
+    negatives = NegativeConfig(num_near=16, num_far=16, num_model=0)
+    config = TrainConfig(negatives=negatives, **config)
+    model = EDFModel(small_model_config(mode))
+    return train_stage(model, examples, config, out_dir, mode, progress=False)
+
+
 def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path):
     """Same seeds, one step: the first logged loss (taken before any update) grows by
     exactly weight x E(demo)."""
-    first = {}
-    for weight in (0.0, 0.3):
-        torch.manual_seed(0)
-        config = TrainConfig(
-            iterations=1, demos_per_iteration=2, demo_energy_weight=weight,
-            negatives=NegativeConfig(num_near=16, num_far=16, num_model=0),
-        )  # fmt: skip
-        model = EDFModel(small_model_config())
-        first[weight] = train_stage(
-            model, examples, config, tmp_path / str(weight), "pick", progress=False
+    first = {
+        weight: fresh_run(
+            examples, tmp_path / str(weight), iterations=1, demos_per_iteration=2,
+            demo_energy_weight=weight,
         )[0]
+        for weight in (0.0, 0.3)
+    }  # fmt: skip
     assert first[0.3]["demo_energy"] == pytest.approx(first[0.0]["demo_energy"], rel=1e-6)
     expected = first[0.0]["loss"] + 0.3 * first[0.0]["demo_energy"]
     assert first[0.3]["loss"] == pytest.approx(expected, rel=1e-5)
@@ -166,18 +171,13 @@ def test_contact_weight_loss_adds_the_divergence_and_pulls_the_weights_to_the_co
     """Same seeds: the first logged loss (before any update) grows by exactly
     weight x KL; trained with it, the query weights move towards the points that touch
     the scene at the demonstration (the KL falls)."""
-    logs = {}
-    for weight in (0.0, 5.0):
-        torch.manual_seed(0)
-        config = TrainConfig(
-            iterations=8, learning_rate=0.02, contact_weight_loss=weight,
-            negatives=NegativeConfig(num_near=16, num_far=16, num_model=0),
-        )  # fmt: skip
-        model = EDFModel(small_model_config("place"))
-        logs[weight] = train_stage(
-            model, place_examples(examples)[:1], config, tmp_path / str(weight), "place",
-            progress=False,
-        )  # fmt: skip
+    logs = {
+        weight: fresh_run(
+            place_examples(examples)[:1], tmp_path / str(weight), "place", iterations=8,
+            learning_rate=0.02, contact_weight_loss=weight,
+        )
+        for weight in (0.0, 5.0)
+    }  # fmt: skip
     plain, contact = logs[0.0], logs[5.0]
     assert "contact_kl" not in plain[0]
     assert contact[0]["contact_kl"] > 0
