@@ -108,9 +108,9 @@ place_plate_contact:
 # `train_negatives_matched`). Measured on 2026-12-18 (session 20), after expert picks:
 # - bottle (`place_plate_matched`), `upright`, validation seeds 300000-300059: 26 of 60
 #   placed, as `place_plate` (26); trained 450 iterations 22, and 19 with the paper's
-#   sampling schedule. At 450 iterations the demonstration is the lowest energy the
-#   sampler finds on 6 of its 10 training scenes (`place_plate`: 1 of 10), but the
-#   default sampler then misses that mode on 4 of them;
+#   sampling schedule. At 450 iterations the demonstration scores below every pose the
+#   sampler finds on 6 of its 10 training scenes (`place_plate`: 1 of 10): the model fits
+#   better, but the default sampler misses the demonstration's mode there;
 # - mug (`place_matched` with `place_peg`, 450 iterations), `full`, seeds
 #   300000-300079: 37 of 76 against 58 of 76.
 # So not used by the shipped models.

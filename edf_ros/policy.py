@@ -23,7 +23,7 @@ from edf_ros.model import CheckpointError, EDFModel, load_checkpoint
 from edf_ros.paths import config_path
 from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 
-__all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError"]
+__all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError", "sampling_starts"]
 
 STAGES = ("pick", "place")
 
@@ -55,6 +55,23 @@ class PoseCandidates:
 def load_sampler_config(name: str = "default", path: str | os.PathLike | None = None):
     """A named schedule from ``config/sampling.yaml`` (or ``path``)."""
     return load_config(SamplerConfig, path or config_path("sampling.yaml"), name)
+
+
+def sampling_starts(model, scene, grasp, sampler: SamplerConfig, generator, pool: bool = True):
+    """The candidate starts ``sampler`` asks of ``model`` (for :func:`sample_poses`): its
+    ``start_pool`` of ``init_candidates`` poses (None with ``pool=False``), and for place
+    with ``matched_anchors`` the best-matching (scene point, query point) pairs (else None).
+    The policy and training's model-sample negatives start alike through it."""
+    with torch.no_grad():
+        starts = None
+        if pool:
+            starts = model.start_pool(
+                scene, grasp, sampler.init_candidates, generator, matched=sampler.matched_starts
+            )
+        pairs = None
+        if model.config.mode == "place" and sampler.matched_anchors:
+            pairs = model.matched_pairs(scene, grasp, sampler.matched_anchors)
+    return starts, pairs
 
 
 class EDFPolicy:
@@ -203,20 +220,9 @@ class EDFPolicy:
             if np.any(low > high):
                 raise PolicyError("the scene lies outside the reachable box")
         generator = torch.Generator().manual_seed(secrets.randbits(63) if seed is None else seed)
-        with torch.no_grad():
-            pool = model.start_pool(
-                scene_encoding,
-                grasp_encoding,
-                self.sampler.init_candidates,
-                generator,
-                matched=self.sampler.matched_starts,
-            )
-        pairs = None
-        if stage == "place" and self.sampler.matched_anchors:
-            with torch.no_grad():
-                pairs = model.matched_pairs(
-                    scene_encoding, grasp_encoding, self.sampler.matched_anchors
-                )
+        pool, pairs = sampling_starts(
+            model, scene_encoding, grasp_encoding, self.sampler, generator
+        )
         result = sample_poses(
             energy,
             self.sampler,

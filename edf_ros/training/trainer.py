@@ -36,6 +36,7 @@ from tqdm import tqdm
 from edf_ros.config import config_to_dict, save_config
 from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
 from edf_ros.model import EDFModel, GraspEncoding, SceneEncoding, save_checkpoint
+from edf_ros.policy import load_sampler_config, sampling_starts
 from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 from edf_ros.training.config import NegativeConfig, TrainConfig
 from edf_ros.training.data import StageExample, augment_cloud, occlude_from_random_views
@@ -263,9 +264,9 @@ class _StageRun:
         self, box, scene_encoding, grasp_encoding, generator, sampler, initial_poses=None
     ):
         """Final states of chains on the current model (no gradient to it): short runs, or
-        continued from ``initial_poses`` (persistent chains). Their starts follow
-        ``sampler`` as the policy's do (``init_candidates``, ``matched_starts`` with
-        ``negatives.model_aligned_starts``, ``matched_anchors`` for place)."""
+        continued from ``initial_poses`` (persistent chains). Fresh chains start as the
+        policy's do (:func:`~edf_ros.policy.sampling_starts`), the model's start pool only
+        with ``negatives.model_aligned_starts``."""
         frozen_scene = SceneEncoding(key=scene_encoding.key.detached())
         frozen_grasp = GraspEncoding(
             grasp_encoding.query_points_cm.detach(),
@@ -277,23 +278,13 @@ class _StageRun:
             return self.model.energy(poses, frozen_scene, frozen_grasp)
 
         low, high = box
-        pool = None
-        if initial_poses is None and self.config.negatives.model_aligned_starts:
-            with torch.no_grad():
-                pool = self.model.start_pool(
-                    frozen_scene,
-                    frozen_grasp,
-                    sampler.init_candidates,
-                    generator,
-                    matched=sampler.matched_starts,
-                )
+        pool = pairs = None
+        if initial_poses is None:
+            pool, pairs = sampling_starts(
+                self.model, frozen_scene, frozen_grasp, sampler, generator,
+                pool=self.config.negatives.model_aligned_starts,
+            )  # fmt: skip
         place = self.model.config.mode == "place"
-        pairs = None
-        if initial_poses is None and place and sampler.matched_anchors:
-            with torch.no_grad():  # as the policy starts them: query points on matching points
-                pairs = self.model.matched_pairs(
-                    frozen_scene, frozen_grasp, sampler.matched_anchors
-                )
         result = sample_poses(
             energy,
             sampler,
@@ -444,8 +435,6 @@ def train_stage(
         and config.negatives.num_model
         and negative_sampler is None
     ):
-        from edf_ros.policy import load_sampler_config
-
         negative_sampler = load_sampler_config(config.negatives.model_sampler)
     if negative_sampler is not None and negative_sampler.num_chains != config.negatives.num_model:
         negative_sampler = dataclasses.replace(
