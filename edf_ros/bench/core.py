@@ -347,7 +347,8 @@ def measure_training(task: str, config: BenchConfig, sim_profile: str = "default
             log = train_stage(model, examples, short, Path(folder), stage, sampler, False)
         seconds = [record["seconds"] for record in log[1:]]  # the first is the warm-up
         per_iteration = summarize(seconds)
-        extrapolated = per_iteration["median"] * train.iterations
+        # restarts train the stage that many times (their fits add a few seconds of sampling)
+        extrapolated = per_iteration["median"] * train.iterations * train.restarts.count
         total_extrapolated += extrapolated
         out["stages"][stage] = {
             "estimator": train.estimator,
@@ -356,6 +357,7 @@ def measure_training(task: str, config: BenchConfig, sim_profile: str = "default
             "first_iteration_s": log[0]["seconds"],
             "seconds_per_iteration": per_iteration,
             "configured_iterations": train.iterations,
+            "restarts": train.restarts.count,
             "finished_model_s_extrapolated": extrapolated,
             "peak_rss_mb": peak.peak_mb,
         }

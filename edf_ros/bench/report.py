@@ -209,13 +209,15 @@ def _training_table(report: dict) -> list[str]:
     lines = [
         f"## Training ({training['task']}, config/train.yaml, {training['demos']} demos)",
         "",
-        "| stage | estimator | s / iteration | iterations | finished model (extrapolated) |",
+        "| stage | estimator | s / iteration | iterations x restarts | finished model "
+        "(extrapolated) |",
         "|---|---|---|---|---|",
     ]
     for stage, t in training["stages"].items():
         lines.append(
             f"| {stage} | {t['estimator']} | {_s(t['seconds_per_iteration'])} | "
-            f"{t['configured_iterations']} | {t['finished_model_s_extrapolated'] / 60:.1f} min |"
+            f"{t['configured_iterations']} x {t.get('restarts', 1)} | "
+            f"{t['finished_model_s_extrapolated'] / 60:.1f} min |"
         )
     lines += [
         "",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import shlex
 import sys
 import time
@@ -14,7 +15,7 @@ from edf_ros.config import ConfigError, load_config, save_config
 from edf_ros.model import EDFModel, load_model_config
 from edf_ros.paths import config_path
 from edf_ros.policy import STAGES, load_sampler_config
-from edf_ros.training import StageExample, TrainConfig, train_stage
+from edf_ros.training import StageExample, TrainConfig, train_best_of, train_stage
 
 
 def stage_examples(records, stage: str) -> list[StageExample]:
@@ -116,18 +117,35 @@ def main(argv: list[str] | None = None) -> int:
                 if train_config.estimator == "mcmc"
                 else None
             )
-            torch.manual_seed(train_config.seed)
-            model = EDFModel(model_config)
             start = time.perf_counter()
-            log = train_stage(
-                model,
-                stage_examples(records, stage),
-                train_config,
-                args.out,
-                stage,
-                sampler,
-                progress=not args.no_progress,
-            )
+            examples = stage_examples(records, stage)
+            if train_config.restarts.count > 1:
+                log, summary = train_best_of(
+                    functools.partial(EDFModel, model_config),
+                    examples,
+                    train_config,
+                    args.out,
+                    stage,
+                    functools.partial(train_stage, mcmc_sampler=sampler),
+                    progress=not args.no_progress,
+                )
+                for run in summary["runs"]:
+                    print(
+                        f"{stage}: seed {run['seed']}: best sampled pose {run['median_cm']:.2f} cm"
+                        " from the demonstration (median)"
+                        + (" <- kept" if run["seed"] == summary["chosen_seed"] else "")
+                    )
+            else:
+                torch.manual_seed(train_config.seed)
+                log = train_stage(
+                    EDFModel(model_config),
+                    examples,
+                    train_config,
+                    args.out,
+                    stage,
+                    sampler,
+                    progress=not args.no_progress,
+                )
             print(
                 f"{stage}: {len(log)} iterations, final loss {log[-1]['loss']:.3f}, "
                 f"demo rank {log[-1]['demo_rank']:.3f}, {time.perf_counter() - start:.0f} s "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["NegativeConfig", "TrainConfig", "ViewAugmentation"]
+__all__ = ["NegativeConfig", "Restarts", "TrainConfig", "ViewAugmentation"]
 
 ESTIMATORS = ("contrastive", "mcmc")
 
@@ -80,6 +80,35 @@ class ViewAugmentation:
 
 
 @dataclass(frozen=True)
+class Restarts:
+    """Several training runs of a stage, the best-fitting one kept
+    (:mod:`edf_ros.training.selection`)."""
+
+    count: int = 1
+    """Runs, with seeds ``seed``, ``seed + 1``, ...; 1: a single run, no selection."""
+    sampler: str = "default"
+    """Section of config/sampling.yaml that samples each run on its training scenes."""
+    reach_min: tuple[float, ...] = ()
+    """Lower corner of the reachable box for the gripper origin while sampling, planning
+    frame, metres, as the inference node's ``reach_min``; empty: no limit. Without it a
+    place chain may settle under the table (a flat surface looks the same from below)."""
+    reach_max: tuple[float, ...] = ()
+    """Upper corner of that box."""
+    pick_radius_cm: float = 5.0
+    """Pick fit: the scene points within this of the gripper origin are compared."""
+
+    def __post_init__(self) -> None:
+        if self.count < 1:
+            raise ValueError(f"restarts.count must be >= 1, got {self.count}")
+        if len(self.reach_min) != len(self.reach_max) or len(self.reach_min) not in (0, 3):
+            raise ValueError("restarts.reach_min and reach_max: both [x, y, z] or both []")
+        if any(lo > hi for lo, hi in zip(self.reach_min, self.reach_max, strict=True)):
+            raise ValueError("restarts.reach_min must not exceed reach_max")
+        if not self.pick_radius_cm > 0:
+            raise ValueError(f"restarts.pick_radius_cm must be > 0, got {self.pick_radius_cm}")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """How one stage model (pick or place) is trained from demonstrations."""
 
@@ -134,6 +163,9 @@ class TrainConfig:
     average of the weights, updated after every step with decay d (Polyak averaging; the
     mean over roughly the last 1 / (1 - d) steps). One demonstration per step makes each
     step's gradient noisy, and the last iterate is one draw from that noise."""
+    restarts: Restarts = field(default_factory=Restarts)
+    """Train several runs and keep the one whose sampled poses land nearest the
+    demonstrations."""
     checkpoint_every: int = 50
     """Save the weights and the resumable training state every this many iterations."""
     seed: int = 0
