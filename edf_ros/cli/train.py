@@ -131,8 +131,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 for run in summary["runs"]:
                     print(
-                        f"{stage}: seed {run['seed']}: best sampled pose {run['median_cm']:.2f} cm"
-                        " from the demonstration (median)"
+                        f"{stage}: seed {run['seed']}: its best sampled poses meet the scene "
+                        f"{run['median_cm']:.2f} cm from where the demonstrations do (median)"
                         + (" <- kept" if run["seed"] == summary["chosen_seed"] else "")
                     )
             else:

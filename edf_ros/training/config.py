@@ -96,6 +96,8 @@ class Restarts:
     """Upper corner of that box."""
     pick_radius_cm: float = 5.0
     """Pick fit: the scene points within this of the gripper origin are compared."""
+    place_radius_cm: float = 2.0
+    """Place fit: the scene points within this of the held object are compared."""
 
     def __post_init__(self) -> None:
         if self.count < 1:
@@ -104,8 +106,8 @@ class Restarts:
             raise ValueError("restarts.reach_min and reach_max: both [x, y, z] or both []")
         if any(lo > hi for lo, hi in zip(self.reach_min, self.reach_max, strict=True)):
             raise ValueError("restarts.reach_min must not exceed reach_max")
-        if not self.pick_radius_cm > 0:
-            raise ValueError(f"restarts.pick_radius_cm must be > 0, got {self.pick_radius_cm}")
+        if not min(self.pick_radius_cm, self.place_radius_cm) > 0:
+            raise ValueError("restarts.pick_radius_cm and place_radius_cm must be > 0")
 
 
 @dataclass(frozen=True)

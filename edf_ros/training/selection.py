@@ -1,15 +1,16 @@
 """Training a stage several times and keeping the run that fits its demonstrations best.
 
-From ten demonstrations the place models' success swings widely with the training seed
-(bottle, the same recipe: 43 and 16 of 60 places), and a run that fails in the simulator
-already fails on its own demonstrations: the sampler's best pose lands far from the
-demonstrated one. So ``restarts.count`` runs are trained with seeds ``seed``,
-``seed + 1``, ..., each is sampled on every training scene with the inference schedule,
-and the run whose best poses land nearest the demonstrated ones (median over the
-demonstrations of :func:`demo_fit_cm`) is kept. The runs live in
-``<out>/<stage>_restarts/seed<N>/``; the chosen one's checkpoint, log and curve are copied
-to ``<out>/<stage>.pt`` etc., and ``<out>/<stage>_restarts.json`` records every run's fit.
-"""
+From ten demonstrations a place model's success swings widely with the training seed
+(bottle, one recipe, five seeds: 16 to 45 of 60 places), and the runs that fail in the
+simulator already fail on their own demonstrations: there the sampler's best pose meets
+the scene otherwise than the demonstration did (tipped, beside the plate). So
+``restarts.count`` runs are trained with seeds ``seed``, ``seed + 1``, ..., each is
+sampled on every training scene with the inference schedule, and the run whose best poses
+meet the scene most as the demonstrations did (median over the demonstrations of
+:func:`pose_mismatch_cm`) is kept. The runs live in ``<out>/<stage>_restarts/seed<N>/``;
+the chosen one's checkpoint, log and curve are copied to ``<out>/<stage>.pt`` etc.,
+``<out>/<stage>_restarts.json`` records every run's fit and ``<out>/<stage>_restarts.png``
+shows them."""
 
 from __future__ import annotations
 
@@ -50,29 +51,36 @@ def _chamfer_m(a: np.ndarray, b: np.ndarray, empty_m: float) -> float:
     return 0.5 * float(cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
 
 
-def pose_mismatch_cm(
-    example: StageExample, pose: np.ndarray, mode: str, pick_radius_m: float
-) -> float:
-    """How far ``pose`` lands from the demonstrated pose, in centimetres, up to the
-    symmetries of what it acts on.
+def _local_scene(scene: np.ndarray, pose: np.ndarray, near: np.ndarray, radius_m: float):
+    """The scene points within ``radius_m`` of any of the points ``near``, expressed in
+    the frame of ``pose``."""
+    distance = cKDTree(near).query(scene, distance_upper_bound=radius_m)[0]
+    return _posed(scene[distance < radius_m], np.linalg.inv(pose))
 
-    Place: the chamfer distance between the grasp cloud (held object and gripper) posed at
-    ``pose`` and at the demonstration, so a bottle turned about its own axis costs nothing.
-    Pick: the chamfer distance between the scene points within ``pick_radius_m`` of the
-    gripper origin, in the gripper's frame, at the two poses, so a grasp elsewhere on the
-    same rim costs nothing; a grasp of empty space costs ``pick_radius_m``.
+
+def pose_mismatch_cm(example: StageExample, pose: np.ndarray, mode: str, radius_m: float) -> float:
+    """How far the scene around the gripper at ``pose`` is from the scene around it at the
+    demonstration, in centimetres: the chamfer distance between the two neighbourhoods,
+    each in the gripper's frame.
+
+    Comparing what the gripper meets, not the poses, makes every pose that meets the scene
+    as the demonstration did cost nothing, whatever the symmetry behind it: a bottle turned
+    about its own axis on a flat plate, a mug swung about the peg it hangs on, a grasp
+    elsewhere on the same rim. Pick: the scene points within ``radius_m`` of the gripper
+    origin. Place: those within ``radius_m`` of the held object (the grasp cloud, posed). A
+    pose that meets nothing where the demonstration met something costs ``radius_m``.
     """
     demo = np.asarray(example.pose, dtype=np.float64)
-    if mode == "place":
-        grasp = example.grasp.xyz.astype(np.float64)
-        return 100 * _chamfer_m(_posed(grasp, demo), _posed(grasp, pose), pick_radius_m)
     scene = example.scene.xyz.astype(np.float64)
 
-    def local(T: np.ndarray) -> np.ndarray:
-        near = scene[np.linalg.norm(scene - T[:3, 3], axis=1) < pick_radius_m]
-        return _posed(near, np.linalg.inv(T))
+    def met(T: np.ndarray) -> np.ndarray:
+        if mode == "place":
+            near = _posed(example.grasp.xyz.astype(np.float64), T)
+        else:
+            near = T[None, :3, 3]
+        return _local_scene(scene, T, near, radius_m)
 
-    return 100 * _chamfer_m(local(demo), local(pose), pick_radius_m)
+    return 100 * _chamfer_m(met(demo), met(pose), radius_m)
 
 
 def demo_fit_cm(
@@ -80,7 +88,7 @@ def demo_fit_cm(
     examples: Sequence[StageExample],
     sampler: SamplerConfig,
     reach_box: tuple | None = None,
-    pick_radius_m: float = 0.05,
+    radius_m: float = 0.02,
     seed: int = 0,
 ) -> list[float]:
     """For each demonstration: the :func:`pose_mismatch_cm` of the best pose the policy
@@ -94,7 +102,7 @@ def demo_fit_cm(
         except PolicyError as error:
             message = f"restarts: cannot sample a demonstration's scene: {error}"
             raise ValueError(message) from error
-        fits.append(pose_mismatch_cm(example, best, mode, pick_radius_m))
+        fits.append(pose_mismatch_cm(example, best, mode, radius_m))
     return fits
 
 
@@ -134,12 +142,15 @@ def _run_fit(run_dir: Path, stage: str, examples, config: TrainConfig) -> dict:
         except (OSError, ValueError):
             pass  # unreadable: computed again below
     reach = (restarts.reach_min, restarts.reach_max) if restarts.reach_min else None
+    model = load_checkpoint(checkpoint)
+    pick = model.config.mode == "pick"
+    radius_cm = restarts.pick_radius_cm if pick else restarts.place_radius_cm
     fits = demo_fit_cm(
-        load_checkpoint(checkpoint),
+        model,
         examples,
         load_sampler_config(restarts.sampler),
         reach_box=reach,
-        pick_radius_m=restarts.pick_radius_cm / 100,
+        radius_m=radius_cm / 100,
     )
     result = {
         "format_version": FIT_FORMAT_VERSION,
@@ -201,9 +212,36 @@ def train_best_of(
     summary = {
         "format_version": FIT_FORMAT_VERSION,
         "criterion": "median over the demonstrations of pose_mismatch_cm of the best "
-        "sampled pose (edf_ros.training.selection)",
+        "sampled pose: how far the scene it meets is from the scene the demonstration "
+        "meets (edf_ros.training.selection)",
         "chosen_seed": chosen["seed"],
         "runs": [{k: run[k] for k in ("seed", "median_cm", "mean_cm", "fit_cm")} for run in runs],
     }
     _write_json_atomic(summary, out_dir / f"{stage}_restarts.json")
+    plot_restarts(summary, out_dir / f"{stage}_restarts.png", stage)
     return logs[chosen["seed"]], summary
+
+
+def plot_restarts(summary: dict, png_path: Path, title: str) -> None:
+    """Each run's fit on every demonstration (dots) and its median (bar), the kept run
+    in colour."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = summary["runs"]
+    figure, axis = plt.subplots(figsize=(1.2 + 0.9 * len(runs), 3.2))
+    for index, run in enumerate(runs):
+        kept = run["seed"] == summary["chosen_seed"]
+        axis.bar(index, run["median_cm"], color="tab:green" if kept else "lightgrey")
+        axis.plot([index] * len(run["fit_cm"]), run["fit_cm"], "k.", ms=4)
+    axis.set_xticks(range(len(runs)), [f"seed {run['seed']}" for run in runs])
+    axis.set_yscale("symlog", linthresh=1.0)
+    axis.set(
+        ylabel="scene met: best pose vs demo, cm",
+        title=f"{title}: restarts (kept: green)",
+    )
+    figure.tight_layout()
+    figure.savefig(png_path, dpi=100)
+    plt.close(figure)

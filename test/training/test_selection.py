@@ -32,25 +32,34 @@ def turned(pose, angle, axis=2, shift=(0.0, 0.0, 0.0)):
     return out
 
 
-def test_a_place_mismatch_ignores_the_held_objects_own_symmetry():
-    """A cylinder held on its axis: turned about that axis it occupies the same space
-    (no cost); moved 3 cm it costs about that; tipped over, more."""
+def test_a_place_mismatch_compares_what_the_held_object_meets():
+    """A cylinder held on its axis and stood on a table: turned about its axis, or moved
+    along the table, it meets the table as before (no cost); lifted off it meets nothing
+    (the radius); tipped onto its side it meets the table along a line (a cost)."""
     rng = np.random.default_rng(0)
-    angle, z = rng.uniform(0, 2 * np.pi, 2000), rng.uniform(0.02, 0.12, 2000)
+    angle, z = rng.uniform(0, 2 * np.pi, 3000), rng.uniform(0.0, 0.1, 3000)
     cylinder = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), z]
+    table = np.c_[rng.uniform(-0.3, 0.3, (40000, 2)), np.zeros(40000)]
     demo = np.eye(4)
-    demo[:3, 3] = (0.1, 0.0, 0.2)
-    example = StageExample(PointCloud(np.zeros((1, 3)), frame_id="world"), demo,
+    demo[:3, :3] = np.diag([1.0, -1.0, -1.0])  # the cylinder's base 10 cm below the gripper
+    demo[:3, 3] = (0.0, 0.0, 0.1)
+    example = StageExample(PointCloud(table, frame_id="world"), demo,
                            PointCloud(cylinder, frame_id="gripper"))  # fmt: skip
-    assert pose_mismatch_cm(example, turned(demo, 1.3), "place", 0.05) < 0.3
-    moved = pose_mismatch_cm(example, turned(demo, 0.0, shift=(0.03, 0, 0)), "place", 0.05)
-    assert 1.5 < moved < 3.0
-    assert pose_mismatch_cm(example, turned(demo, np.pi / 2, axis=0), "place", 0.05) > moved
+
+    def mismatch(pose):
+        return pose_mismatch_cm(example, pose, "place", 0.02)
+
+    assert mismatch(demo) == 0.0
+    assert mismatch(turned(demo, 1.3)) < 0.3
+    assert mismatch(turned(demo, 0.0, shift=(0.08, -0.05, 0.0))) < 0.3
+    assert mismatch(turned(demo, 0.0, shift=(0.0, 0.0, 0.05))) == pytest.approx(2.0)
+    lying = turned(demo, np.pi / 2, axis=0, shift=(0.0, 0.0, -0.07))
+    assert mismatch(lying) > 1.0
 
 
 def test_a_pick_mismatch_compares_what_the_gripper_reaches():
-    """On a flat table every top-down grasp reaches the same surface (no cost); one 4 cm
-    higher reaches another part of it; one in empty space costs the radius."""
+    """On a flat table every top-down grasp reaches the same surface (no cost); one 3 cm
+    higher reaches less of it; one in empty space costs the radius."""
     rng = np.random.default_rng(1)
     table = np.c_[rng.uniform(-0.3, 0.3, (20000, 2)), np.zeros(20000)]
     demo = np.eye(4)
@@ -127,6 +136,7 @@ def test_restarts_keep_the_run_whose_sampled_poses_fit_best(
     written = json.loads((tmp_path / "pick_restarts.json").read_text())
     assert written["chosen_seed"] == 6
     assert [run["median_cm"] for run in written["runs"]] == [2.0, 1.0, 2.0]
+    assert (tmp_path / "pick_restarts.png").stat().st_size > 1000
 
     # started again, nothing is retrained or sampled again: each fit is read back
     monkeypatch.setattr(selection, "demo_fit_cm", lambda *a, **k: pytest.fail("sampled again"))
@@ -159,6 +169,7 @@ def test_restarts_with_a_reach_box_sample_inside_it(examples, tmp_path, tiny_sam
         {"reach_min": (0.0, 0.0, 0.0)},
         {"reach_min": (1.0, 0.0, 0.0), "reach_max": (0.0, 1.0, 1.0)},
         {"pick_radius_cm": 0.0},
+        {"place_radius_cm": -1.0},
     ],
 )
 def test_bad_restart_settings_are_refused(bad):

@@ -53,5 +53,6 @@ def test_restarts_train_every_seed_and_keep_the_best_fitting_one(tmp_path, capsy
     chosen = out / "pick_restarts" / f"seed{summary['chosen_seed']}" / "pick.pt"
     assert (out / "pick.pt").read_bytes() == chosen.read_bytes()
     printed = capsys.readouterr().out
-    assert f"seed {summary['chosen_seed']}: best sampled pose" in printed and "<- kept" in printed
+    assert f"seed {summary['chosen_seed']}: its best sampled poses" in printed
+    assert "<- kept" in printed
     assert yaml.safe_load((out / "pick_train.yaml").read_text())["restarts"]["count"] == 2
