@@ -166,8 +166,8 @@ class TrainConfig:
     mean over roughly the last 1 / (1 - d) steps). One demonstration per step makes each
     step's gradient noisy, and the last iterate is one draw from that noise."""
     restarts: Restarts = field(default_factory=Restarts)
-    """Train several runs and keep the one whose sampled poses land nearest the
-    demonstrations."""
+    """Train several runs and keep the one whose best sampled poses meet the training
+    scenes most as the demonstrations did."""
     checkpoint_every: int = 50
     """Save the weights and the resumable training state every this many iterations."""
     seed: int = 0

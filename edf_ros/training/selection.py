@@ -1,7 +1,7 @@
 """Training a stage several times and keeping the run that fits its demonstrations best.
 
 From ten demonstrations a place model's success swings widely with the training seed
-(bottle, one recipe, five seeds: 16 to 45 of 60 places), and the runs that fail in the
+(bottle, one recipe, seven runs: 16 to 45 of 60 places), and the runs that fail in the
 simulator already fail on their own demonstrations: there the sampler's best pose meets
 the scene otherwise than the demonstration did (tipped, beside the plate). So
 ``restarts.count`` runs are trained with seeds ``seed``, ``seed + 1``, ..., each is
@@ -128,10 +128,14 @@ def _run_fit(run_dir: Path, stage: str, examples, config: TrainConfig) -> dict:
     """The run's fit, from ``fit.json`` when it was computed for this very checkpoint."""
     checkpoint = run_dir / f"{stage}.pt"
     restarts = config.restarts
+    demonstrations = hashlib.sha256()
+    for example in examples:
+        demonstrations.update(np.asarray(example.pose, dtype=np.float64).tobytes())
+        demonstrations.update(example.scene.xyz.tobytes())
     key = {
         "checkpoint_sha256": _file_digest(checkpoint),
         "restarts": config_to_dict(restarts),
-        "demonstrations": len(examples),
+        "demonstrations_sha256": demonstrations.hexdigest(),
     }
     cache = run_dir / "fit.json"
     if cache.exists():

@@ -1,5 +1,6 @@
 """Restarts: several training runs of a stage, the one that fits its demonstrations kept."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -142,6 +143,10 @@ def test_restarts_keep_the_run_whose_sampled_poses_fit_best(
     monkeypatch.setattr(selection, "demo_fit_cm", lambda *a, **k: pytest.fail("sampled again"))
     _, again = train_tiny_best_of(examples, config, tmp_path)
     assert again == summary
+    # other demonstrations: the cached fits no longer hold
+    moved = [dataclasses.replace(e, pose=turned(e.pose, 0.1)) for e in examples]
+    with pytest.raises(pytest.fail.Exception, match="sampled again"):
+        train_tiny_best_of(moved, config, tmp_path)
 
 
 def test_restarts_with_a_reach_box_sample_inside_it(examples, tmp_path, tiny_sampler, monkeypatch):  # noqa: F811
