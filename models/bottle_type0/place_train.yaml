@@ -38,5 +38,18 @@ views:
   min_elevation_deg: 0.0
   hpr_exponent: 2.5
 weight_average_decay: 0.0
+restarts:
+  count: 2
+  sampler: default
+  reach_min:
+  - -0.5
+  - -0.5
+  - -0.01
+  reach_max:
+  - 0.5
+  - 0.5
+  - 0.9
+  pick_radius_cm: 5.0
+  place_radius_cm: 2.0
 checkpoint_every: 25
 seed: 0
