@@ -185,8 +185,9 @@ def train_best_of(
         config: the training configuration (its ``seed`` is the first run's).
         out_dir: the checkpoint folder; runs go to ``<out_dir>/<stage>_restarts/``.
         stage: 'pick' or 'place'.
-        train: ``train(model, examples, run_config, run_dir, stage, progress=...)``, i.e.
-            :func:`edf_ros.training.train_stage` with its other arguments bound.
+        train: ``train(model, examples, run_config, run_dir, stage, progress=...,
+            label=...)``, i.e. :func:`edf_ros.training.train_stage` with its other
+            arguments bound.
         progress: progress bars.
 
     Returns:
@@ -203,8 +204,9 @@ def train_best_of(
         run_dir = runs_dir / f"seed{run_config.seed}"
         torch.manual_seed(run_config.seed)
         logs[run_config.seed] = train(
-            make_model(), examples, run_config, run_dir, stage, progress=progress
-        )
+            make_model(), examples, run_config, run_dir, stage, progress=progress,
+            label=f"{stage} (seed {run_config.seed}, run {offset + 1} of {config.restarts.count})",
+        )  # fmt: skip
         runs.append(_run_fit(run_dir, stage, examples, run_config))
     chosen = min(runs, key=lambda run: (run["median_cm"], run["mean_cm"]))
     chosen_dir = runs_dir / f"seed{chosen['seed']}"

@@ -301,7 +301,7 @@ class _StageRun:
 
     # ---------------------------------------------------------------- loop
 
-    def run(self, progress: bool) -> list[dict]:
+    def run(self, progress: bool, label: str | None = None) -> list[dict]:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         save_config(self.config, self.paths["config"])
         start_iteration = self.resume()
@@ -317,7 +317,7 @@ class _StageRun:
             range(start_iteration, cfg.iterations),
             initial=start_iteration,
             total=cfg.iterations,
-            desc=f"train {self.stage}",
+            desc=f"train {label or self.stage}",
             disable=not progress,
             unit="it",
         )
@@ -404,6 +404,7 @@ def train_stage(
     mcmc_sampler: SamplerConfig | None = None,
     progress: bool = True,
     negative_sampler: SamplerConfig | None = None,
+    label: str | None = None,
 ) -> list[dict]:
     """Train ``model`` in place on ``examples``; resumes from ``out_dir`` if a state is there.
 
@@ -420,6 +421,7 @@ def train_stage(
         progress: show a progress bar.
         negative_sampler: schedule of the model-sample negatives of the contrastive
             estimator (default: the ``negatives.model_sampler`` section of config/sampling.yaml).
+        label: the progress bar's name (default: ``stage``).
 
     Returns:
         The per-iteration log records of the whole run.
@@ -441,4 +443,4 @@ def train_stage(
             negative_sampler, num_chains=config.negatives.num_model
         )
     run = _StageRun(model, examples, config, out_dir, stage, mcmc_sampler, negative_sampler)
-    return run.run(progress)
+    return run.run(progress, label)
