@@ -80,9 +80,20 @@ place_average:
 # 0 -> 1/40 and 2/40 (training seeds 0, 1), 0.03 -> 20, 0.05 -> 20, 18 and 11 (seeds 0,
 # 0 again, 1), 0.1 -> 2, 0.2 -> 3 (seed 0): a narrow window.
 # `edf train --train-section place=place_plate`.
+# Trained twice (TrainConfig.restarts; the sections built on this one inherit it), keeping
+# the run whose best sampled poses meet the training scenes as the demonstrations did.
+# Bowl, training seeds 0-2 (2 threads), `instance`, validation seeds 300000-300059, expert
+# picks: 53, 50 and 9 of 60 placed, fits 0.42, 0.38 and 2.02 cm (median). For the bottle
+# see place_plate_contact below.
 place_plate: &place_plate
   <<: *place
   demo_energy_weight: 0.05
+  restarts:
+    count: 2
+    sampler: default
+    reach_min: [-0.5, -0.5, -0.01]   # the mock robot's reach (infer_node.yaml), as at inference
+    reach_max: [0.5, 0.5, 0.9]
+    place_radius_cm: 2.0
 
 place_plate_average:
   <<: *place_plate
@@ -100,8 +111,7 @@ place_plate_average:
 # - bowl `instance`, seeds 300000-300059: 55 of 59 against 54, so the bowl keeps
 #   `place_plate`; mug (`place` with it, `place_peg` model): 52 of 76 against 58.
 # The shipped bottle place model. `edf train --train-section place=place_plate_contact`.
-# Trained twice (seeds 0 and 1, TrainConfig.restarts), keeping the run whose best sampled
-# poses meet the training scenes as the demonstrations did. Seven runs of this recipe
+# Trained twice, as place_plate (seeds 0 and 1, TrainConfig.restarts). Seven runs of this recipe
 # (seeds 0-4, and 0-1 again: 2-thread training does not repeat itself) placed 43, 16,
 # 35, 45, 28, 41 and 20 of 60 bottles (`upright`, validation seeds 300000-300059, expert
 # picks) and fitted their demonstrations 0.67, 1.01, 0.50, 0.84, 3.93, 0.48 and 0.87 cm
@@ -112,12 +122,6 @@ place_plate_average:
 place_plate_contact:
   <<: *place_plate
   contact_weight_loss: 5.0
-  restarts:
-    count: 2
-    sampler: default
-    reach_min: [-0.5, -0.5, -0.01]   # the mock robot's reach (infer_node.yaml), as at inference
-    reach_max: [0.5, 0.5, 0.9]
-    place_radius_cm: 2.0
 
 # Place with the model-sample negatives started as inference starts (sampling.yaml
 # `train_negatives_matched`). Measured on 2026-12-18 (session 20), after expert picks:

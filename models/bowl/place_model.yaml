@@ -2,6 +2,7 @@ mode: place
 descriptor_irreps: 10x0e+10x1o+4x2e+2x3o
 scene_voxel_size_m: 0.017
 grasp_voxel_size_m: 0.014
+grasp_grids: 1
 scene_encoder:
   irreps_hidden: 10x0e+10x1o+5x2e+3x3o
   lmax: 3
