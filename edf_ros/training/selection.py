@@ -237,17 +237,16 @@ def plot_restarts(summary: dict, png_path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     runs = summary["runs"]
-    figure, axis = plt.subplots(figsize=(1.2 + 0.9 * len(runs), 3.2))
+    figure, axis = plt.subplots(figsize=(max(3.6, 1.2 + 0.9 * len(runs)), 3.2))
     for index, run in enumerate(runs):
         kept = run["seed"] == summary["chosen_seed"]
         axis.bar(index, run["median_cm"], color="tab:green" if kept else "lightgrey")
         axis.plot([index] * len(run["fit_cm"]), run["fit_cm"], "k.", ms=4)
     axis.set_xticks(range(len(runs)), [f"seed {run['seed']}" for run in runs])
-    axis.set_yscale("symlog", linthresh=1.0)
-    axis.set(
-        ylabel="scene met: best pose vs demo, cm",
-        title=f"{title}: restarts (kept: green)",
-    )
+    if max(max(run["fit_cm"]) for run in runs) > 5.0:  # a few far misses: keep the rest legible
+        axis.set_yscale("symlog", linthresh=1.0)
+    axis.set_ylim(bottom=0.0)
+    axis.set(ylabel="scene met: best pose vs demo, cm", title=f"{title}: restarts (green: kept)")
     figure.tight_layout()
     figure.savefig(png_path, dpi=100)
     plt.close(figure)
