@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from edf_ros.atomic import atomic_open
 from edf_ros.geometry import PointCloud, PointCloudError
 from edf_ros.perception import CloudProcessor, PerceptionConfig, PerceptionError
 
@@ -106,16 +106,8 @@ def save_record(record: DemoRecord, path: str | os.PathLike) -> None:
     for name in _CLOUDS:
         cloud: PointCloud = getattr(record, name)
         arrays[f"{name}_xyz"], arrays[f"{name}_rgb"] = cloud.xyz, cloud.rgb
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb", fsync=True) as stream:
+        np.savez_compressed(stream, **arrays)
 
 
 def load_record(path: str | os.PathLike) -> DemoRecord:

@@ -9,14 +9,14 @@ because the model's graph building needs them there.
 from __future__ import annotations
 
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
 from torch import Tensor
+
+from edf_ros.atomic import atomic_open
 
 __all__ = ["PointCloud", "PointCloudError", "crop_box", "radius_neighbors", "voxel_downsample"]
 
@@ -95,22 +95,14 @@ class PointCloud:
 
     def save_npz(self, path: str | os.PathLike) -> None:
         """Write atomically (temporary file, then rename): a crash leaves no half file."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(
-                    f,
-                    format_version=np.int64(NPZ_FORMAT_VERSION),
-                    xyz=self.xyz,
-                    rgb=self.rgb,
-                    frame_id=np.str_(self.frame_id),
-                )
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as stream:
+            np.savez(
+                stream,
+                format_version=np.int64(NPZ_FORMAT_VERSION),
+                xyz=self.xyz,
+                rgb=self.rgb,
+                frame_id=np.str_(self.frame_id),
+            )
 
     @staticmethod
     def load_npz(path: str | os.PathLike) -> PointCloud:

@@ -14,13 +14,12 @@ import json
 import os
 import pickle
 import struct
-import tempfile
 import zipfile
-from pathlib import Path
 from typing import Any
 
 import torch
 
+from edf_ros.atomic import atomic_open
 from edf_ros.config import ConfigError, config_from_dict, config_to_dict
 from edf_ros.model._config import EDFConfig
 from edf_ros.model._edf import EDFModel
@@ -69,16 +68,8 @@ def save_checkpoint(
         "content_hash": digest,
         "metadata": metadata or {},
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".pt.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as stream:
+        torch.save(payload, stream)
     return digest
 
 

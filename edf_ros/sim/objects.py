@@ -33,12 +33,13 @@ import colorsys
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from edf_ros.atomic import atomic_open
 
 __all__ = [
     "ObjectAsset",
@@ -334,15 +335,8 @@ def default_cache_dir() -> Path:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path) as stream:
+        stream.write(text)
 
 
 def write_centred_asset(mesh, pieces, com, visual: Path, collision: Path, meta: Path) -> None:

@@ -19,7 +19,6 @@ import hashlib
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from edf_ros.atomic import atomic_open
 from edf_ros.config import config_to_dict, save_config
 from edf_ros.model import EDFModel, load_checkpoint
 from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
@@ -111,17 +111,8 @@ def _file_digest(path: Path) -> str:
 
 
 def _write_json_atomic(data: dict, path: Path) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(handle, "w") as stream:
+    with atomic_open(path) as stream:
         json.dump(data, stream, indent=1)
-    os.replace(temporary, path)
-
-
-def _copy_atomic(source: Path, target: Path) -> None:
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=target.name, suffix=".tmp")
-    os.close(handle)
-    shutil.copyfile(source, temporary)
-    os.replace(temporary, target)
 
 
 def _run_fit(run_dir: Path, stage: str, examples, config: TrainConfig) -> dict:
@@ -211,9 +202,10 @@ def train_best_of(
     chosen = min(runs, key=lambda run: (run["median_cm"], run["mean_cm"]))
     chosen_dir = runs_dir / f"seed{chosen['seed']}"
     for suffix in (".pt", "_log.jsonl", "_curve.png"):
-        source = chosen_dir / f"{stage}{suffix}"
+        source, target = chosen_dir / f"{stage}{suffix}", out_dir / f"{stage}{suffix}"
         if source.exists():
-            _copy_atomic(source, out_dir / f"{stage}{suffix}")
+            with source.open("rb") as original, atomic_open(target, "wb") as copy:
+                shutil.copyfileobj(original, copy)
     save_config(config, out_dir / f"{stage}_train.yaml")
     summary = {
         "format_version": FIT_FORMAT_VERSION,

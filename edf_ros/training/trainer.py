@@ -24,7 +24,6 @@ import dataclasses
 import json
 import math
 import os
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from edf_ros.atomic import atomic_open
 from edf_ros.config import config_to_dict, save_config
 from edf_ros.geometry import random_transform, so3_exp, transform_from_rt
 from edf_ros.model import EDFModel, GraspEncoding, SceneEncoding, save_checkpoint
@@ -65,14 +65,8 @@ def far_negatives(box, config: NegativeConfig, generator: torch.Generator, dtype
 
 
 def _atomic_torch_save(obj, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as stream:
+        torch.save(obj, stream)
 
 
 class _StageRun:
