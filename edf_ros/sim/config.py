@@ -67,8 +67,13 @@ class ExecutionConfig:
         pick_success_rise_m: the object must have risen at least this much after the lift.
         preplace_offset_m: distance from the place pose the final place motion starts.
         retreat_m: distance the open gripper backs off along -approach after releasing.
-        hang_check_s: simulated time the mug must keep hanging with the gripper away.
-        rest_check_s: simulated time bowls and bottles settle before the upright check.
+        hang_check_s: simulated time the mug must keep hanging with the gripper away
+            (then, if it still swings, until it comes to rest).
+        rest_check_s: simulated time bowls and bottles settle before the upright check
+            (then, if still moving, until they come to rest).
+        settle_limit_s: the longest a place check waits for the placed object to come to
+            rest; one still moving then fails. A bottle set down a few degrees off upright
+            rocks for 1-2 s before it stands.
         upright_tolerance_deg: largest tilt of a placed bowl or bottle counted upright.
         collision_force_n: gripper contact force with a non-target body counted a collision.
         reach_min: (3,) lower corner of the box the gripper origin must stay in, world, metres.
@@ -90,6 +95,7 @@ class ExecutionConfig:
     retreat_m: float = 0.1
     hang_check_s: float = 2.0
     rest_check_s: float = 1.0
+    settle_limit_s: float = 5.0
     upright_tolerance_deg: float = 15.0
     collision_force_n: float = 20.0
     reach_min: tuple[float, float, float] = (-0.5, -0.5, -0.01)
@@ -107,6 +113,7 @@ class ExecutionConfig:
             "retreat_m",
             "hang_check_s",
             "rest_check_s",
+            "settle_limit_s",
             "upright_tolerance_deg",
             "collision_force_n",
             "grasp_target_penetration_m",

@@ -11,12 +11,22 @@ from edf_ros.sim.config import ExecutionConfig
 from edf_ros.sim.objects import ShapeParams
 from edf_ros.sim.world import SimWorld
 
-__all__ = ["DEMO_MODES", "GraspCandidate", "StageResult", "Task", "gripper_frame", "tilt_deg"]
+__all__ = [
+    "DEMO_MODES",
+    "GraspCandidate",
+    "StageResult",
+    "Task",
+    "gripper_frame",
+    "settle",
+    "tilt_deg",
+]
 
 # low-variance unimodal, diverse but consistent, diverse and inconsistent (paper, Sec. 5)
 DEMO_MODES = ("fixed", "rim", "rim_or_handle")
 TARGET = "target"
 FIXTURE = "fixture"
+# at most these speeds (m/s, rad/s) a placed bowl or bottle is at rest
+REST_SPEEDS = (0.02, 0.5)
 
 
 @dataclass(frozen=True)
@@ -122,11 +132,44 @@ class Task(ABC):
         return 0.7
 
 
+# a settling check reads the object's speed this often, and calls it at rest only when
+# two reads in a row are slow: one read can fall on the still turn of a rocking object
+SETTLE_READ_S = 0.1
+
+
+def settle(
+    world: SimWorld,
+    name: str,
+    minimum_s: float,
+    limit_s: float,
+    max_linear: float,
+    max_angular: float,
+) -> tuple[float, float]:
+    """Simulate for ``minimum_s``, then on until ``name`` is at rest (speeds at most
+    ``max_linear`` m/s and ``max_angular`` rad/s at two reads in a row) or ``limit_s`` has
+    passed: a check judges where the object comes to rest, not where it is passing at a
+    fixed time. Returns its last (linear, angular) speeds."""
+    world.step(world.steps_for(minimum_s))
+    elapsed, speeds = minimum_s, world.velocity(name)
+    still = speeds[0] <= max_linear and speeds[1] <= max_angular
+    while elapsed < limit_s:
+        world.step(world.steps_for(SETTLE_READ_S))
+        elapsed += SETTLE_READ_S
+        speeds = world.velocity(name)
+        was_still, still = still, speeds[0] <= max_linear and speeds[1] <= max_angular
+        if was_still and still:
+            break
+    return speeds
+
+
 def check_rest_on_fixture(
     world: SimWorld, execution: ExecutionConfig, fixture_radius: float
 ) -> StageResult:
-    """Bowl/bottle check: resting, upright and on the plate after ``rest_check_s``."""
-    world.step(world.steps_for(execution.rest_check_s))
+    """Bowl/bottle check: once the object has come to rest (at least ``rest_check_s``, at
+    most ``settle_limit_s``), it must rest upright on the plate."""
+    linear, angular = settle(
+        world, TARGET, execution.rest_check_s, execution.settle_limit_s, *REST_SPEEDS
+    )
     T = world.object_pose(TARGET)
     touching = world.touching(TARGET)
     if "table" in touching:
@@ -139,7 +182,6 @@ def check_rest_on_fixture(
     offset = np.linalg.norm(T[:2, 3] - world.object_pose(FIXTURE)[:2, 3])
     if offset > fixture_radius:
         return StageResult(False, f"object centre {offset:.3f} m from the plate centre")
-    linear, angular = world.velocity(TARGET)
-    if linear > 0.02 or angular > 0.5:
+    if linear > REST_SPEEDS[0] or angular > REST_SPEEDS[1]:
         return StageResult(False, f"object still moving ({linear:.3f} m/s)")
     return StageResult(True)

@@ -20,6 +20,7 @@ from edf_ros.sim.tasks.base import (
     Task,
     gripper_frame,
     rim_grasps,
+    settle,
 )
 from edf_ros.sim.world import SimWorld, matrix_to_pose
 
@@ -31,6 +32,7 @@ POST_RADIUS, POST_HEIGHT, POST_X = 0.01, 0.20, -0.04
 HANG_AT = 0.08  # distance along the peg from the post axis where the handle is placed
 PEG_ROLLING_FRICTION = 0.003
 PREPLACE_BEYOND_TIP = 0.075  # the handle starts its slide this far beyond the peg tip
+HANG_SPEEDS = (0.05, 1.0)  # at most these speeds (m/s, rad/s) a hung mug is at rest
 
 
 def handle_hole(params: ShapeParams) -> tuple[np.ndarray, float, np.ndarray]:
@@ -214,7 +216,9 @@ class MugTask(Task):
         )
 
     def check_place(self, world: SimWorld, execution: ExecutionConfig) -> StageResult:
-        world.step(world.steps_for(execution.hang_check_s))
+        linear, angular = settle(
+            world, TARGET, execution.hang_check_s, execution.settle_limit_s, *HANG_SPEEDS
+        )
         touching = world.touching(TARGET)
         if "table" in touching:
             return StageResult(False, "mug fell onto the table")
@@ -224,7 +228,6 @@ class MugTask(Task):
         base_top = self.T_world_fixture[2, 3] + 0.012
         if low[2] < base_top + 0.002:
             return StageResult(False, "mug rests on the hanger's base, not on the peg")
-        linear, angular = world.velocity(TARGET)
-        if linear > 0.05 or angular > 1.0:
+        if linear > HANG_SPEEDS[0] or angular > HANG_SPEEDS[1]:
             return StageResult(False, f"mug still swinging ({angular:.2f} rad/s)")
         return StageResult(True)
