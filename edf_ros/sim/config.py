@@ -72,8 +72,9 @@ class ExecutionConfig:
         rest_check_s: simulated time bowls and bottles settle before the upright check
             (then, if still moving, until they come to rest).
         settle_limit_s: the longest a place check waits for the placed object to come to
-            rest; one still moving then fails. A bottle set down a few degrees off upright
-            rocks for 1-2 s before it stands.
+            rest; one still moving then fails (at or below ``rest_check_s`` or
+            ``hang_check_s``, the check reads the speed once, at that time). A bottle set
+            down a few degrees off upright rocks for 1-2 s before it stands.
         upright_tolerance_deg: largest tilt of a placed bowl or bottle counted upright.
         collision_force_n: gripper contact force with a non-target body counted a collision.
         reach_min: (3,) lower corner of the box the gripper origin must stay in, world, metres.
