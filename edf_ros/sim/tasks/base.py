@@ -133,7 +133,8 @@ class Task(ABC):
 
 
 # a settling check reads the object's speed this often, and calls it at rest only when
-# two reads in a row are slow: one read can fall on the still turn of a rocking object
+# two reads in a row are slow: one read can fall on a still moment (the turn of a rocking
+# object, a mug that stops on the peg and then slides off)
 SETTLE_READ_S = 0.1
 
 
