@@ -112,11 +112,11 @@ place_plate_average:
 #   `place_plate`; mug (`place` with it, `place_peg` model): 52 of 76 against 58.
 # The shipped bottle place model. `edf train --train-section place=place_plate_contact`.
 # Trained twice, as place_plate (seeds 0 and 1, TrainConfig.restarts). Seven runs of this recipe
-# (seeds 0-4, and 0-1 again: 2-thread training does not repeat itself) placed 43, 16,
-# 35, 45, 28, 41 and 20 of 60 bottles (`upright`, validation seeds 300000-300059, expert
-# picks) and fitted their demonstrations 0.67, 1.01, 0.50, 0.84, 3.93, 0.48 and 0.87 cm
-# (median). So the kept run of any two placed 37.3 of 60 on average, of any three 39.4,
-# a single run 32.6.
+# (seeds 0-4, and 0-1 again: before session 23, 2-thread training did not repeat itself)
+# placed 43, 16, 35, 45, 28, 41 and 20 of 60 bottles (`upright`, validation seeds
+# 300000-300059, expert picks) and fitted their demonstrations 0.67, 1.01, 0.50, 0.84,
+# 3.93, 0.48 and 0.87 cm (median). So the kept run of any two placed 37.3 of 60 on
+# average, of any three 39.4, a single run 32.6.
 # For the mug the fit did not follow success (0.39, 0.56 and 0.39 cm for 58, 51 and 48 of
 # 76 hung, `full`, seeds 300000-300079), so the mug trains once.
 place_plate_contact:

@@ -3,7 +3,13 @@
 from edf_ros.training.config import NegativeConfig, Restarts, TrainConfig
 from edf_ros.training.data import StageExample, augment_cloud
 from edf_ros.training.selection import demo_fit_cm, train_best_of
-from edf_ros.training.trainer import far_negatives, near_negatives, plot_curve, train_stage
+from edf_ros.training.trainer import (
+    deterministic_algorithms,
+    far_negatives,
+    near_negatives,
+    plot_curve,
+    train_stage,
+)
 
 __all__ = [
     "NegativeConfig",
@@ -12,6 +18,7 @@ __all__ = [
     "TrainConfig",
     "augment_cloud",
     "demo_fit_cm",
+    "deterministic_algorithms",
     "far_negatives",
     "near_negatives",
     "plot_curve",

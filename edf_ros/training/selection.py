@@ -33,6 +33,7 @@ from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 from edf_ros.sampling import SamplerConfig
 from edf_ros.training.config import TrainConfig
 from edf_ros.training.data import StageExample
+from edf_ros.training.trainer import deterministic_algorithms
 
 __all__ = ["demo_fit_cm", "train_best_of"]
 
@@ -140,13 +141,14 @@ def _run_fit(run_dir: Path, stage: str, examples, config: TrainConfig) -> dict:
     model = load_checkpoint(checkpoint)
     pick = model.config.mode == "pick"
     radius_cm = restarts.pick_radius_cm if pick else restarts.place_radius_cm
-    fits = demo_fit_cm(
-        model,
-        examples,
-        load_sampler_config(restarts.sampler),
-        reach_box=reach,
-        radius_m=radius_cm / 100,
-    )
+    with deterministic_algorithms():
+        fits = demo_fit_cm(
+            model,
+            examples,
+            load_sampler_config(restarts.sampler),
+            reach_box=reach,
+            radius_m=radius_cm / 100,
+        )
     result = {
         "format_version": FIT_FORMAT_VERSION,
         "key": key,

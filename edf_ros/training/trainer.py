@@ -20,6 +20,7 @@ A run killed mid-way resumes from its last saved state when started again.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -41,7 +42,7 @@ from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 from edf_ros.training.config import NegativeConfig, TrainConfig
 from edf_ros.training.data import StageExample, augment_cloud, occlude_from_random_views
 
-__all__ = ["far_negatives", "near_negatives", "train_stage"]
+__all__ = ["deterministic_algorithms", "far_negatives", "near_negatives", "train_stage"]
 
 STATE_FORMAT_VERSION = 1
 
@@ -62,6 +63,25 @@ def far_negatives(box, config: NegativeConfig, generator: torch.Generator, dtype
     the box inference samples in (:func:`edf_ros.sampling.pose_box`)."""
     low, high = (torch.as_tensor(corner, dtype=dtype) for corner in box)
     return random_transform(config.num_far, low, high, generator, dtype)
+
+
+@contextlib.contextmanager
+def deterministic_algorithms():
+    """Torch's deterministic kernels inside the block; the caller's setting after it.
+
+    On more than one thread, the gradient of indexing with repeated indices (``x[idx]``,
+    which every neighbour gather does) is summed in the order the threads finish, so two
+    runs of one recipe parted in the loss's sixth digit at the third step (bottle place,
+    2 threads) and then went apart. With the deterministic kernels they repeat; on one
+    thread the bits are the same either way. ``warn_only``: an op without a deterministic
+    kernel warns instead of stopping a training."""
+    enabled = torch.are_deterministic_algorithms_enabled()
+    warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(enabled, warn_only=warn_only)
 
 
 def _atomic_torch_save(obj, path: Path) -> None:
@@ -402,6 +422,9 @@ def train_stage(
 ) -> list[dict]:
     """Train ``model`` in place on ``examples``; resumes from ``out_dir`` if a state is there.
 
+    Runs on torch's deterministic kernels (:func:`deterministic_algorithms`), so a recipe
+    trained again with the same seed and thread count gives the same weights.
+
     With ``config.weight_average_decay`` the model ends holding the averaged weights, as
     the checkpoint does (the training state keeps the iterate, to resume from).
 
@@ -437,4 +460,5 @@ def train_stage(
             negative_sampler, num_chains=config.negatives.num_model
         )
     run = _StageRun(model, examples, config, out_dir, stage, mcmc_sampler, negative_sampler)
-    return run.run(progress, label)
+    with deterministic_algorithms():
+        return run.run(progress, label)

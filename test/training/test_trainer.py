@@ -141,6 +141,46 @@ def fresh_run(examples, out_dir, mode="pick", **config):
     return train_stage(model, examples, config, out_dir, mode, progress=False)
 
 
+def test_training_runs_on_deterministic_kernels_and_restores_the_callers_setting(
+    examples, tmp_path, monkeypatch
+):
+    from edf_ros.training import trainer
+
+    seen = []
+    original = trainer._StageRun.run
+
+    def run_and_record(self, progress, label=None):
+        seen.append(torch.are_deterministic_algorithms_enabled())
+        return original(self, progress, label)
+
+    monkeypatch.setattr(trainer._StageRun, "run", run_and_record)
+    assert not torch.are_deterministic_algorithms_enabled()
+    fresh_run(examples, tmp_path, iterations=1)
+    assert seen == [True]
+    assert not torch.are_deterministic_algorithms_enabled()
+
+
+def test_deterministic_kernels_sum_an_indexing_gradient_alike_on_two_threads():
+    """The op that made 2-thread training part: x[idx]'s gradient with repeated indices."""
+    from edf_ros.training import deterministic_algorithms
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        generator = torch.Generator().manual_seed(0)
+        weights = torch.randn(200_000, 64, generator=generator)
+        index = torch.randint(0, 500, (200_000,), generator=generator)
+        x = torch.randn(500, 64, generator=generator, requires_grad=True)
+        gradients = []
+        with deterministic_algorithms():
+            for _ in range(4):
+                (gradient,) = torch.autograd.grad((x[index] * weights).sum(), x)
+                gradients.append(gradient)
+    finally:
+        torch.set_num_threads(threads)
+    assert all(torch.equal(gradients[0], g) for g in gradients[1:])
+
+
 def test_demo_energy_weight_adds_the_demo_energy_to_the_loss(examples, tmp_path):
     """Same seeds, one step: the first logged loss (taken before any update) grows by
     exactly weight x E(demo)."""
