@@ -70,8 +70,8 @@ def deterministic_algorithms():
     """Torch's deterministic kernels inside the block; the caller's setting after it.
 
     On more than one thread, the gradient of indexing with repeated indices (``x[idx]``,
-    which every neighbour gather does) is summed in the order the threads finish, so two
-    runs of one recipe parted in the loss's sixth digit at the third step (bottle place,
+    as in the neighbour gathers) is summed in the order the threads finish, so two runs
+    of one recipe parted in the loss's sixth decimal at the third step (bottle place,
     2 threads) and then went apart. With the deterministic kernels they repeat; on one
     thread the bits are the same either way. ``warn_only``: an op without a deterministic
     kernel warns instead of stopping a training."""
