@@ -98,8 +98,13 @@ class MockRobotNode(Node):
         result = self.robot.pick(pose) if stage == "pick" else self.robot.place(pose)
         self.report(stage, result.success, result.reason, msg)
         if stage == "pick" and result.success:
-            self.publish_cloud("scene", self.robot.scene_cloud())
-            self.publish_cloud("grasp", self.robot.grasp_cloud())
+            # Both rendered before either goes out: a continuous infer_node makes one
+            # decision of the clouds that arrive within its settle time (0.1 s), and the
+            # grasp's six cameras took about that long between the two, so the scene
+            # alone could arrive first and start a second pick.
+            scene, grasp = self.robot.scene_cloud(), self.robot.grasp_cloud()
+            self.publish_cloud("scene", scene)
+            self.publish_cloud("grasp", grasp)
 
     def report(self, stage: str, success: bool, reason: str, target: PoseStamped) -> None:
         header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self.planning_frame)
