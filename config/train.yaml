@@ -83,8 +83,8 @@ place_average:
 # Trained twice (TrainConfig.restarts; the sections built on this one inherit it), keeping
 # the run whose best sampled poses meet the training scenes as the demonstrations did.
 # Bowl, training seeds 0-2 (2 threads), `instance`, validation seeds 300000-300059, expert
-# picks: 53, 50 and 9 of 60 placed, fits 0.42, 0.38 and 2.02 cm (median). For the bottle
-# see place_plate_contact below.
+# picks: 53, 50 and 9 of 60 placed, fits 0.42, 0.38 and 2.02 cm (median). The bowl's and
+# the bottle's shipped place models train with place_plate_contact below.
 place_plate: &place_plate
   <<: *place
   demo_energy_weight: 0.05
@@ -108,9 +108,15 @@ place_plate_average:
 # - bottle `upright`, seeds 300000-300059: training seed 0 placed 43 of 60 against 26 for
 #   `place_plate` (23 trials gained, 6 lost), seed 1 16 against 8 (13 gained, 5 lost);
 #   weight 1 placed 33 and weight 20 34 (seed 0);
-# - bowl `instance`, seeds 300000-300059: 55 of 59 against 54, so the bowl keeps
-#   `place_plate`; mug (`place` with it, `place_peg` model): 52 of 76 against 58.
-# The shipped bottle place model. `edf train --train-section place=place_plate_contact`.
+# - bowl `instance`, seeds 300000-300059: 55 of 59 against 54 (single runs, no restarts);
+#   mug (`place` with it, `place_peg` model): 52 of 76 against 58.
+# - bowl again on 2026-12-18 (session 24), trained twice as below (2 threads): the kept run
+#   (seed 0, fit 0.34 cm against 0.40) placed 115 of 120 (`instance`, seeds
+#   300000-300119, expert picks) against 104 for the `place_plate` model it replaced (14
+#   gained, 3 lost; 61 against 55 of its 65 wide bowls), and the other run 104 (12 gained,
+#   12 lost). `full` with model picks (seeds 300000-300059): 56 of 60 against 50.
+# The shipped bowl and bottle place models.
+# `edf train --train-section place=place_plate_contact`.
 # Trained twice, as place_plate (seeds 0 and 1, TrainConfig.restarts). Seven runs of this recipe
 # (seeds 0-4, and 0-1 again: before session 23, 2-thread training did not repeat itself)
 # placed 43, 16, 35, 45, 28, 41 and 20 of 60 bottles (`upright`, validation seeds

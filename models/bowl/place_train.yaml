@@ -4,7 +4,7 @@ learning_rate: 0.01
 estimator: contrastive
 temperature: 1.0
 demo_energy_weight: 0.05
-contact_weight_loss: 0.0
+contact_weight_loss: 5.0
 contact_scale_cm: 1.0
 negatives:
   num_near: 128
