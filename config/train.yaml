@@ -110,6 +110,9 @@ place_plate_average:
 #   weight 1 placed 33 and weight 20 34 (seed 0);
 # - bowl `instance`, seeds 300000-300059: 55 of 59 against 54 (single runs, no restarts);
 #   mug (`place` with it, `place_peg` model): 52 of 76 against 58.
+# - mug again on 2026-12-18 (session 25), trained twice as below but without the plates'
+#   demo-energy term (`full`, seeds 300000-300079, expert picks): the kept run (seed 1,
+#   fit 0.35 cm) hung 55 of 76 and seed 0 (0.36 cm) 42, against 58: the mug keeps `place`.
 # - bowl again on 2026-12-18 (session 24), trained twice as below (2 threads): the kept run
 #   (seed 0, fit 0.34 cm against 0.40) placed 115 of 120 (`instance`, seeds
 #   300000-300119, expert picks) against 104 for the `place_plate` model it replaced (14
