@@ -110,14 +110,14 @@ place_plate_average:
 #   weight 1 placed 33 and weight 20 34 (seed 0);
 # - bowl `instance`, seeds 300000-300059: 55 of 59 against 54 (single runs, no restarts);
 #   mug (`place` with it, `place_peg` model): 52 of 76 against 58.
-# - mug again on 2026-12-18 (session 25), trained twice as below but without the plates'
-#   demo-energy term (`full`, seeds 300000-300079, expert picks): the kept run (seed 1,
-#   fit 0.35 cm) hung 55 of 76 and seed 0 (0.36 cm) 42, against 58: the mug keeps `place`.
 # - bowl again on 2026-12-18 (session 24), trained twice as below (2 threads): the kept run
 #   (seed 0, fit 0.34 cm against 0.40) placed 115 of 120 (`instance`, seeds
 #   300000-300119, expert picks) against 104 for the `place_plate` model it replaced (14
 #   gained, 3 lost; 61 against 55 of its 65 wide bowls), and the other run 104 (12 gained,
 #   12 lost). `full` with model picks (seeds 300000-300059): 56 of 60 against 50.
+# - mug again on 2026-12-18 (session 25), trained twice as below but without the plates'
+#   demo-energy term (`full`, seeds 300000-300079, expert picks): the kept run (seed 1,
+#   fit 0.35 cm) hung 55 of 76 and seed 0 (0.36 cm) 42, against 58: the mug keeps `place`.
 # The shipped bowl and bottle place models.
 # `edf train --train-section place=place_plate_contact`.
 # Trained twice, as place_plate (seeds 0 and 1, TrainConfig.restarts). Seven runs of this recipe
@@ -126,6 +126,8 @@ place_plate_average:
 # 300000-300059, expert picks) and fitted their demonstrations 0.67, 1.01, 0.50, 0.84,
 # 3.93, 0.48 and 0.87 cm (median). So the kept run of any two placed 37.3 of 60 on
 # average, of any three 39.4, a single run 32.6.
+# A third run (seed 2, session 25) fitted 0.65 cm (bottle, against 0.42 kept) and 0.39 (bowl,
+# against 0.34): with three runs both would keep the models they ship, so the count stays 2.
 # For the mug the fit did not follow success (0.39, 0.56 and 0.39 cm for 58, 51 and 48 of
 # 76 hung, `full`, seeds 300000-300079), so the mug trains once.
 place_plate_contact:
