@@ -19,7 +19,7 @@ infer_node:
       workspace_max: [0.3, 0.3, 0.35]
       grasp_box_min: [-0.15, -0.15, -0.15]
       grasp_box_max: [0.15, 0.15, 0.15]
-      scene_voxel_size_m: 0.017
+      scene_voxel_size_m: 0.004     # fine: the model voxelizes again (scene_grids, model.yaml)
       grasp_voxel_size_m: 0.014
       max_points: 3000000
       min_points: 20

@@ -16,7 +16,7 @@ perception_node:
     workspace_max: [0.3, 0.3, 0.35]
     grasp_box_min: [-0.15, -0.15, -0.15]
     grasp_box_max: [0.15, 0.15, 0.15]
-    scene_voxel_size_m: 0.017       # the model's voxel sizes (config/model.yaml)
-    grasp_voxel_size_m: 0.014
+    scene_voxel_size_m: 0.004       # fine: the model voxelizes again (scene_grids, model.yaml)
+    grasp_voxel_size_m: 0.014       # the model's (config/model.yaml)
     max_points: 3000000             # larger raw clouds are refused
     min_points: 20

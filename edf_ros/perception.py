@@ -64,8 +64,9 @@ class PerceptionConfig:
     """Lower corner of the grasp crop box, gripper frame, metres."""
     grasp_box_max: tuple[float, float, float] = (0.15, 0.15, 0.15)
     """Upper corner of the grasp crop box."""
-    scene_voxel_size_m: float = 0.017
-    """Scene voxel size, metres: the model's (config/model.yaml)."""
+    scene_voxel_size_m: float = 0.004
+    """Scene voxel size, metres: finer than the model's (config/model.yaml), which
+    voxelizes the cloud again, on several shifted grids where its ``scene_grids`` > 1."""
     grasp_voxel_size_m: float = 0.014
     """Grasp voxel size, metres: the model's."""
     max_points: int = 3_000_000

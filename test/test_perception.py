@@ -14,11 +14,11 @@ def table_cloud(frame="world", n=5000, seed=0):
 
 
 def test_scene_is_cropped_and_downsampled():
-    processor = CloudProcessor(PerceptionConfig())
-    out = processor.scene(table_cloud())
+    config = PerceptionConfig()
+    out = CloudProcessor(config).scene(table_cloud())
     assert out.frame_id == "world"
     assert (out.xyz[:, :2] >= -0.3).all() and (out.xyz[:, :2] <= 0.3).all()
-    cells = np.unique(np.floor(out.xyz / 0.017), axis=0)
+    cells = np.unique(np.floor(out.xyz / config.scene_voxel_size_m), axis=0)
     assert len(out) == len(cells)
 
 

@@ -99,6 +99,11 @@ class EDFConfig:
     where its voxel boundaries fall, and so do the energy's minima; the pooled energy
     averages that out. Inference only (training draws one random grid per iteration);
     costs this many grasp encodings and this many times the per-pose work."""
+    scene_grids: int = 1
+    """encode_scene downsamples the scene cloud on this many shifted voxel grids and
+    reads the key field from all their points at once (each grid's point weights divided
+    by the count, so the field is the grids' pooled average). Inference only; costs this
+    many scene encodings and about this many times the key field's per-pose work."""
     scene_encoder: EncoderConfig = field(default_factory=EncoderConfig)
     """Encoder of the scene cloud (the key side)."""
     key_field: FieldConfig = field(default_factory=FieldConfig)
@@ -155,6 +160,8 @@ class EDFConfig:
             )
         if self.grasp_grids < 1:
             raise ValueError(f"grasp_grids must be >= 1, got {self.grasp_grids}")
+        if self.scene_grids < 1:
+            raise ValueError(f"scene_grids must be >= 1, got {self.scene_grids}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         if self.mode not in QUERY_MODES:

@@ -38,6 +38,13 @@ at 2.5-4x the place time. So it stays an option, off in the shipped configs.
 The sampler ranks its thousands of candidate starts with the first grid's
 query set alone (:meth:`GraspEncoding.first_grid`).
 
+Scene grids (``config.scene_grids``, default 1): the same for the scene.
+encode_scene encodes the cloud on several shifted grids and reads the key field
+from all their points, each grid's point weights divided by the count. Inference
+only, and it needs a scene cloud finer than the voxel (the sim's and the
+perception node's are 4 mm). Measured (docs/experiments.md, session 26): bottle
+picks 60 of 80 with three grids against 48 with one; mug places no better.
+
 Sampling starts (:meth:`EDFModel.aligned_poses`): for an observed point x,
 the pose that puts a heavy query point on x and rotates its type-1
 descriptors onto the key field's at x (weighted Kabsch, closed form). These
@@ -325,10 +332,16 @@ class EDFModel(nn.Module):
         return SceneEncoding(key=self.key_field.split(points_cm, features))
 
     def encode_scene(self, cloud: PointCloud) -> SceneEncoding:
-        """Voxel-downsample (``config.scene_voxel_size_m``) and encode a scene cloud."""
-        if self.config.scene_voxel_size_m > 0:
-            cloud = cloud.voxel_downsampled(self.config.scene_voxel_size_m)
-        return self.encode_scene_points(cloud.xyz, cloud.rgb)
+        """Voxel-downsample (``config.scene_voxel_size_m``) and encode a scene cloud, on
+        ``config.scene_grids`` shifted grids pooled into one key field."""
+        voxel = self.config.scene_voxel_size_m
+        if voxel <= 0:
+            return self.encode_scene_points(cloud.xyz, cloud.rgb)
+        keys = []
+        for offset in grid_offsets(self.config.scene_grids) * voxel:
+            xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, voxel)
+            keys.append(self.encode_scene_points(xyz - offset, rgb).key)
+        return SceneEncoding(key=self.key_field.pooled(keys))
 
     def encode_grasp_points(
         self, xyz_m: Tensor | np.ndarray | None = None, rgb: Tensor | np.ndarray | None = None

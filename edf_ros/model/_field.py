@@ -169,6 +169,26 @@ class DescriptorField(nn.Module):
             ),
         )
 
+    def pooled(self, encodings: list[PointFeatures]) -> PointFeatures:
+        """One encoding made of several of the same cloud (each point's weight divided
+        by their count): the field then blends the clouds' sums as their average."""
+        if len(encodings) == 1:
+            return encodings[0]
+        first = encodings[0]
+        points_cm = torch.cat([e.points_cm for e in encodings])
+        scalars = torch.cat([e.scalars for e in encodings])
+        scalars = torch.cat((scalars[:, :1] / len(encodings), scalars[:, 1:]), 1)
+        return PointFeatures(
+            points_cm=points_cm,
+            descriptors=torch.cat([e.descriptors for e in encodings]).contiguous(),
+            scalars=scalars,
+            grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
+            kappa=first.kappa,
+            vacuum=first.vacuum,
+            directional_matrix=first.directional_matrix,
+            directional_compressed=first.directional_compressed,
+        )
+
     def vacuum_vector(self, dtype: torch.dtype) -> Tensor:
         """(D,) the vacuum descriptor: learned type-0 channels, zero elsewhere."""
         parts, start = [], 0

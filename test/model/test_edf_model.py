@@ -30,6 +30,7 @@ from edf_ros.model import (
     CheckpointError,
     EDFConfig,
     EDFModel,
+    SceneEncoding,
     WignerD,
     _encoder,
     load_checkpoint,
@@ -680,9 +681,44 @@ def test_pooled_grids_energy_is_the_mean_of_the_grids_energies():
     assert (per_grid[0] - per_grid[1]).abs().max() > 1e-6
 
 
+def test_scene_grids_pool_every_grid_and_one_grid_is_plain_downsampling():
+    config = small_config("place", scene_voxel_size_m=0.006)
+    model = make_model(config)
+    pooled_model = make_model(dataclasses.replace(config, scene_grids=3))
+    scene, grasp, poses, _ = clouds(seed=6)
+    cloud = PointCloud(scene[0].numpy(), scene[1].numpy())
+    grasp_encoding = model.encode_grasp_points(*grasp)
+    single = model.encode_scene(cloud)
+    xyz, rgb = voxel_downsample(cloud.xyz, cloud.rgb, 0.006)
+    plain = model.encode_scene_points(xyz, rgb)
+    assert_rel_close(
+        model.energy(poses, single, grasp_encoding), model.energy(poses, plain, grasp_encoding), 0
+    )
+    # pooling copies of one grid changes nothing: the weights are divided by the count
+    copies = SceneEncoding(key=model.key_field.pooled([plain.key] * 3))
+    assert_rel_close(
+        model.energy(poses, copies, grasp_encoding),
+        model.energy(poses, plain, grasp_encoding),
+        1e-10,
+    )
+    pooled = pooled_model.encode_scene(cloud)
+    grids = [
+        pooled_model.encode_scene_points(*voxel_downsample(cloud.xyz + o, cloud.rgb, 0.006)).key
+        for o in grid_offsets(3) * 0.006
+    ]
+    assert pooled.num_points == sum(g.points_cm.shape[0] for g in grids)
+    grasp_encoding = pooled_model.encode_grasp_points(*grasp)
+    first = pooled_model.energy(poses, SceneEncoding(key=grids[0]), grasp_encoding)
+    blended = pooled_model.energy(poses, pooled, grasp_encoding)
+    assert torch.isfinite(blended).all()
+    assert (blended - first).abs().max() > 1e-6  # the grids differ: pooling is no no-op
+
+
 def test_config_rejects_zero_grasp_grids():
     with pytest.raises(ValueError, match="grasp_grids"):
         EDFConfig(mode="place", grasp_grids=0)
+    with pytest.raises(ValueError, match="scene_grids"):
+        EDFConfig(mode="place", scene_grids=0)
 
 
 def test_heaviest_query_points_keep_the_largest_weights_renormalised():
