@@ -55,11 +55,13 @@ demo: setup
 # Regenerate the shipped models: 10 demonstrations and a training run per task.
 # The plate tasks place with colour (config/model.yaml, section place_colour) and train
 # their place model with config/train.yaml section place_plate_contact; the mug places
-# with the peg's finer key field (section place_peg).
+# with the peg's finer key field (section place_peg); the bottle picks reading the scene
+# on three voxel grids (section pick_grids).
 TASKS ?= mug bowl bottle
 models: setup
 	for task in $(TASKS); do \
-	  case $$task in bowl|bottle) sections="--model-section place=place_colour --train-section place=place_plate_contact";; mug) sections="--model-section place=place_peg";; *) sections="";; esac; \
+	  plate="--model-section place=place_colour --train-section place=place_plate_contact"; \
+	  case $$task in bowl) sections="$$plate";; bottle) sections="--model-section pick=pick_grids $$plate";; mug) sections="--model-section place=place_peg";; *) sections="";; esac; \
 	  $(VENV)/bin/edf demos --task $$task --n 10 --mode rim --out data/demos/$$task && \
 	  $(VENV)/bin/edf train --task $$task --demos data/demos/$$task --out models/$$task $$sections \
 	    || exit 1; \

@@ -24,6 +24,15 @@ pick: &pick
     directional_channels: 2
     cell_fraction: 0.5
 
+# The pick reading the scene on three shifted voxel grids (EDFConfig.scene_grids; inference
+# only, the same weights as `pick`). Bottle picks, `full`, validation seeds 300000-300079,
+# the pick executed and judged with no place (2026-12-18, session 26): 60 of 80 against 48
+# with one grid (14 gained, 2 lost), two grids 56. It costs two more scene encodings per
+# pick (about 0.2 s each on this machine at its normal speed). Shipped for the bottle.
+pick_grids:
+  <<: *pick
+  scene_grids: 3
+
 place: &place
   mode: place
   temperature: 0.1

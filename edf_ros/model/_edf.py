@@ -216,6 +216,14 @@ def grid_offsets(count: int) -> np.ndarray:
     return (np.arange(count)[:, None] * _R3_STEP) % 1.0
 
 
+def shifted_downsamples(cloud: PointCloud, voxel_m: float, count: int):
+    """The cloud voxel-downsampled on ``count`` grids shifted by :func:`grid_offsets`
+    (the first unshifted): an ``(xyz, rgb)`` pair per grid, in the cloud's own frame."""
+    for offset in grid_offsets(count) * voxel_m:
+        xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, voxel_m)
+        yield xyz - offset, rgb
+
+
 def farthest_point_indices(points: Tensor, count: int) -> Tensor:
     """``count`` indices of ``points (N, 3)`` spread by farthest-point sampling.
 
@@ -337,10 +345,8 @@ class EDFModel(nn.Module):
         voxel = self.config.scene_voxel_size_m
         if voxel <= 0:
             return self.encode_scene_points(cloud.xyz, cloud.rgb)
-        keys = []
-        for offset in grid_offsets(self.config.scene_grids) * voxel:
-            xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, voxel)
-            keys.append(self.encode_scene_points(xyz - offset, rgb).key)
+        grids = shifted_downsamples(cloud, voxel, self.config.scene_grids)
+        keys = [self.encode_scene_points(xyz, rgb).key for xyz, rgb in grids]
         return SceneEncoding(key=self.key_field.pooled(keys))
 
     def encode_grasp_points(
@@ -392,11 +398,8 @@ class EDFModel(nn.Module):
         voxel = self.config.grasp_voxel_size_m
         if voxel <= 0:
             return self.encode_grasp_points(cloud.xyz, cloud.rgb)
-        encodings = []
-        for offset in grid_offsets(self.config.grasp_grids) * voxel:
-            xyz, rgb = voxel_downsample(cloud.xyz + offset, cloud.rgb, voxel)
-            encodings.append(self.encode_grasp_points(xyz - offset, rgb))
-        return GraspEncoding.pooled(encodings)
+        grids = shifted_downsamples(cloud, voxel, self.config.grasp_grids)
+        return GraspEncoding.pooled([self.encode_grasp_points(xyz, rgb) for xyz, rgb in grids])
 
     # ------------------------------------------------------------------ fields and energy
 

@@ -2,6 +2,8 @@ mode: pick
 descriptor_irreps: 10x0e+10x1o+4x2e+2x3o
 scene_voxel_size_m: 0.017
 grasp_voxel_size_m: 0.014
+grasp_grids: 1
+scene_grids: 3
 scene_encoder:
   irreps_hidden: 10x0e+10x1o+5x2e+3x3o
   lmax: 3
@@ -46,5 +48,6 @@ pick_query_points_cm:
 descriptor_init_std: 0.1
 query_selection: attention
 query_attention_scale: 1.0
+aligned_queries: 1
 use_colour: false
 temperature: 0.1
