@@ -14,12 +14,13 @@ def table_cloud(frame="world", n=5000, seed=0):
 
 
 def test_scene_is_cropped_and_downsampled():
-    config = PerceptionConfig()
-    out = CloudProcessor(config).scene(table_cloud())
+    config = PerceptionConfig(scene_voxel_size_m=0.017)
+    cloud = table_cloud()
+    out = CloudProcessor(config).scene(cloud)
     assert out.frame_id == "world"
     assert (out.xyz[:, :2] >= -0.3).all() and (out.xyz[:, :2] <= 0.3).all()
-    cells = np.unique(np.floor(out.xyz / config.scene_voxel_size_m), axis=0)
-    assert len(out) == len(cells)
+    cells = np.unique(np.floor(out.xyz / 0.017), axis=0)
+    assert len(out) == len(cells) < (np.abs(cloud.xyz[:, :2]) <= 0.3).all(axis=1).sum()
 
 
 def test_wrong_frame_is_refused_unless_a_static_transform_is_given():

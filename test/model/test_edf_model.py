@@ -711,7 +711,7 @@ def test_scene_grids_pool_every_grid_and_one_grid_is_plain_downsampling():
     first = pooled_model.energy(poses, SceneEncoding(key=grids[0]), grasp_encoding)
     blended = pooled_model.energy(poses, pooled, grasp_encoding)
     assert torch.isfinite(blended).all()
-    assert (blended - first).abs().max() > 1e-6  # the grids differ: pooling is no no-op
+    assert (blended - first).abs().max() > 1e-6  # the grids differ: pooling is not a no-op
 
 
 def test_config_rejects_zero_grasp_grids():
