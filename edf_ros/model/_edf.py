@@ -346,8 +346,12 @@ class EDFModel(nn.Module):
         if voxel <= 0:
             return self.encode_scene_points(cloud.xyz, cloud.rgb)
         grids = shifted_downsamples(cloud, voxel, self.config.scene_grids)
-        keys = [self.encode_scene_points(xyz, rgb).key for xyz, rgb in grids]
-        return SceneEncoding(key=self.key_field.pooled(keys))
+        encoded = [self._encode(self.scene_encoder, self.key_field, *grid) for grid in grids]
+        points_cm = torch.cat([points for points, _ in encoded])
+        features = torch.cat([features for _, features in encoded])
+        # one neighbour grid over all the grids' points, each grid weighted 1 / K
+        key = self.key_field.split(points_cm, features, stacked=len(encoded))
+        return SceneEncoding(key=key)
 
     def encode_grasp_points(
         self, xyz_m: Tensor | np.ndarray | None = None, rgb: Tensor | np.ndarray | None = None

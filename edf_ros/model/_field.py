@@ -150,16 +150,22 @@ class DescriptorField(nn.Module):
             ]
         )
 
-    def split(self, points_cm: Tensor, features: Tensor) -> PointFeatures:
-        """Package encoder output (N, irreps_in.dim) for field evaluations."""
+    def split(self, points_cm: Tensor, features: Tensor, stacked: int = 1) -> PointFeatures:
+        """Package encoder output (N, irreps_in.dim) for field evaluations.
+
+        ``stacked``: how many encodings of the same cloud the rows hold, one after another.
+        Every point's weight is divided by it, so the field blends their sums as their
+        average.
+        """
         dim = self.irreps_out.dim
         log_weight = _MAX_LOG_WEIGHT * torch.tanh(features[:, dim : dim + 1] / _MAX_LOG_WEIGHT)
+        weight = torch.exp(log_weight) if stacked == 1 else torch.exp(log_weight) / stacked
         kappa = torch.exp(self.log_kappa).to(features.dtype)
         matrix = self._directional_matrix(features.dtype) if self.directional_channels else None
         return PointFeatures(
             points_cm=points_cm,
             descriptors=features[:, :dim].contiguous(),
-            scalars=torch.cat((torch.exp(log_weight), features[:, dim + 1 :]), 1),
+            scalars=torch.cat((weight, features[:, dim + 1 :]), 1),
             grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
             kappa=kappa,
             vacuum=kappa * self.vacuum_vector(features.dtype),
@@ -167,26 +173,6 @@ class DescriptorField(nn.Module):
             directional_compressed=field_kernel.compressed(
                 features.new_zeros(0, dim) if matrix is None else matrix.detach()
             ),
-        )
-
-    def pooled(self, encodings: list[PointFeatures]) -> PointFeatures:
-        """One encoding made of several of the same cloud (each point's weight divided
-        by their count): the field then blends the clouds' sums as their average."""
-        if len(encodings) == 1:
-            return encodings[0]
-        first = encodings[0]
-        points_cm = torch.cat([e.points_cm for e in encodings])
-        scalars = torch.cat([e.scalars for e in encodings])
-        scalars = torch.cat((scalars[:, :1] / len(encodings), scalars[:, 1:]), 1)
-        return PointFeatures(
-            points_cm=points_cm,
-            descriptors=torch.cat([e.descriptors for e in encodings]).contiguous(),
-            scalars=scalars,
-            grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
-            kappa=first.kappa,
-            vacuum=first.vacuum,
-            directional_matrix=first.directional_matrix,
-            directional_compressed=first.directional_compressed,
         )
 
     def vacuum_vector(self, dtype: torch.dtype) -> Tensor:

@@ -695,7 +695,10 @@ def test_scene_grids_pool_every_grid_and_one_grid_is_plain_downsampling():
         model.energy(poses, single, grasp_encoding), model.energy(poses, plain, grasp_encoding), 0
     )
     # pooling copies of one grid changes nothing: the weights are divided by the count
-    copies = SceneEncoding(key=model.key_field.pooled([plain.key] * 3))
+    points_cm, features = model._encode(model.scene_encoder, model.key_field, xyz, rgb)
+    copies = SceneEncoding(
+        key=model.key_field.split(torch.cat([points_cm] * 3), torch.cat([features] * 3), stacked=3)
+    )
     assert_rel_close(
         model.energy(poses, copies, grasp_encoding),
         model.energy(poses, plain, grasp_encoding),
