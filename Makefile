@@ -35,9 +35,11 @@ $(STAMPS)/editable: setup.py setup.cfg package.xml $(STAMPS)/deps
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $@
 
-# The descriptor field's C++ kernel (built into the venv, about 30 s).
-$(STAMPS)/kernel: edf_ros/model/_field_sums.cpp edf_ros/model/_field_kernel.py $(STAMPS)/editable
-	$(PY) -c 'from edf_ros.model._field_kernel import main; main()'
+# The C++ kernels of the descriptor field and the encoder's convolution (built into the
+# venv, about 30 s each).
+KERNEL_SOURCES := $(wildcard edf_ros/model/_*.cpp) edf_ros/model/_field_kernel.py edf_ros/model/_conv_kernel.py
+$(STAMPS)/kernel: $(KERNEL_SOURCES) $(STAMPS)/editable
+	$(PY) -c 'from edf_ros.model._conv_kernel import main; main()'
 	@touch $@
 
 lint: setup

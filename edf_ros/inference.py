@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from edf_ros.model import field_kernel_enabled, load_field_kernel
+from edf_ros.model import field_kernel_enabled, load_kernels
 from edf_ros.paths import models_dir
 from edf_ros.policy import EDFPolicy, PolicyError, load_sampler_config
 
@@ -120,5 +120,5 @@ def load_policy(config: InferenceConfig) -> EDFPolicy:
     reach_box = (config.reach_min, config.reach_max) if config.reach_min else None
     policy = EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box)
     if field_kernel_enabled():
-        load_field_kernel()  # built now if it must be (once, ~30 s), not in the first request
+        load_kernels()  # built now if they must be (once, ~30 s each), not in a request
     return policy

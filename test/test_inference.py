@@ -31,11 +31,11 @@ def test_load_policy_sets_the_thread_count_and_reports_a_missing_checkpoint(tmp_
 
 
 @pytest.mark.parametrize("path, builds", [("kernel", True), ("torch", False)])
-def test_load_policy_loads_the_field_kernel_before_any_request(monkeypatch, path, builds):
-    """A node must not build the kernel (~30 s the first time) inside its first request."""
+def test_load_policy_loads_the_kernels_before_any_request(monkeypatch, path, builds):
+    """A node must not build the kernels (~30 s each the first time) inside a request."""
     monkeypatch.setenv("EDF_FIELD_KERNEL", path)
     loaded = []
-    monkeypatch.setattr(inference, "load_field_kernel", lambda: loaded.append(1))
+    monkeypatch.setattr(inference, "load_kernels", lambda: loaded.append(1))
     previous = torch.get_num_threads()
     try:
         policy = load_policy(InferenceConfig(task="mug", torch_threads=1))

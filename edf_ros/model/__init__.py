@@ -19,10 +19,10 @@ from edf_ros.model._checkpoint import (
     save_checkpoint,
 )
 from edf_ros.model._config import EDFConfig, EncoderConfig, FieldConfig
+from edf_ros.model._conv_kernel import load_kernels
 from edf_ros.model._edf import EDFModel, GraspEncoding, SceneEncoding
 from edf_ros.model._encoder import EquivariantEncoder
 from edf_ros.model._field import DescriptorField, PointFeatures
-from edf_ros.model._field_kernel import kernel as load_field_kernel
 from edf_ros.model._field_kernel import kernel_enabled as field_kernel_enabled
 from edf_ros.model._wigner import WignerD, rotate_irreps
 
@@ -41,7 +41,7 @@ __all__ = [
     "WignerD",
     "field_kernel_enabled",
     "load_checkpoint",
-    "load_field_kernel",
+    "load_kernels",
     "load_model_config",
     "rotate_irreps",
     "save_checkpoint",

@@ -22,6 +22,7 @@ from e3nn.nn import FullyConnectedNet, Gate
 from torch import Tensor, nn
 
 from edf_ros.geometry import radius_neighbors
+from edf_ros.model import _conv_kernel as conv_kernel
 
 __all__ = ["EquivariantEncoder", "smooth_cutoff"]
 
@@ -89,17 +90,37 @@ class _Convolution(nn.Module):
         self.linear_out = o3.Linear(self.tp.irreps_out.simplify(), self.gate.irreps_in)
         self.self_connection = o3.Linear(irreps_in, self.gate.irreps_in)
 
-    def forward(
-        self, features: Tensor, src: Tensor, dst: Tensor, edge_sh: Tensor, edge_basis: Tensor
+    def summed_messages(
+        self, x: Tensor, src: Tensor, dst: Tensor, edge_sh: Tensor, weights: Tensor
     ) -> Tensor:
-        x = self.linear_in(features)
-        weights = self.radial(edge_basis)
-        summed = x.new_zeros(features.shape[0], self.tp.irreps_out.dim)
+        """Each point's sum of its incoming edges' tensor-product messages, in torch (the
+        path with gradients; :mod:`._conv_kernel` computes the same sums without)."""
+        summed = x.new_zeros(x.shape[0], self.tp.irreps_out.dim)
         # edges in blocks: the product's per-edge intermediates of one block stay in cache
         for start in range(0, len(dst), EDGE_BLOCK):
             block = slice(start, start + EDGE_BLOCK)
             messages = self.tp(x[src[block]], edge_sh[block], weights[block])
             summed = summed.index_add(0, dst[block], messages)
+        return summed
+
+    def _path_table(self, dtype: torch.dtype):
+        """The kernel's description of ``self.tp``, built once per dtype (not saved)."""
+        tables = self.__dict__.setdefault("_path_tables", {})
+        if dtype not in tables:
+            tables[dtype] = conv_kernel.path_table(self.tp, dtype)
+        return tables[dtype]
+
+    def forward(
+        self, features: Tensor, src: Tensor, dst: Tensor, edge_sh: Tensor, edge_basis: Tensor
+    ) -> Tensor:
+        x = self.linear_in(features)
+        weights = self.radial(edge_basis)
+        if conv_kernel.usable(x, weights, edge_sh):
+            summed = conv_kernel.summed_messages(
+                self.tp, x, src, dst, edge_sh, weights, self._path_table(x.dtype)
+            )
+        else:
+            summed = self.summed_messages(x, src, dst, edge_sh, weights)
         summed = summed / self.num_neighbors**0.5
         return self.gate(self.linear_out(summed) + self.self_connection(features))
 

@@ -43,6 +43,7 @@ __all__ = [
     "field_sums",
     "kernel",
     "kernel_enabled",
+    "load_extension",
     "pose_energy",
     "supports",
 ]
@@ -78,15 +79,21 @@ def build_directory() -> Path | None:
 def kernel():
     """The compiled extension module, built on first use; None if it cannot be built
     (a warning says why, once per process)."""
-    if "module" in _state:
-        return _state["module"]
+    return load_extension(_NAME, _SOURCE, "the descriptor field", build_directory())
+
+
+def load_extension(name: str, source: Path, user: str, directory: Path | None):
+    """Extension ``name`` built from ``source`` into ``directory`` (torch's cache if None),
+    once per process; None, with one warning that ``user`` stays on its torch path, if
+    it cannot be built."""
+    if name in _state:
+        return _state[name]
     from torch.utils import cpp_extension
 
-    directory = build_directory()
     try:
         module = cpp_extension.load(
-            _NAME,
-            [str(_SOURCE)],
+            name,
+            [str(source)],
             # OpenMP for the threads; unrolling made #4's place benchmark about 4% faster
             # with the same values bit for bit (it does not reassociate)
             extra_cflags=["-O3", "-fopenmp", "-funroll-loops"],
@@ -95,13 +102,13 @@ def kernel():
         )
     except (OSError, RuntimeError, ImportError) as error:  # no compiler, no ninja, ...
         warnings.warn(
-            f"edf_ros: the field kernel could not be built ({error}); the descriptor field "
-            "runs on its torch path (same values, slower)",
+            f"edf_ros: the kernel {name} could not be built ({error}); {user} runs on its "
+            "torch path (same values, slower)",
             RuntimeWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
         module = None
-    _state["module"] = module
+    _state[name] = module
     return module
 
 

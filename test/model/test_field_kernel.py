@@ -244,7 +244,8 @@ def test_without_a_compiler_the_field_warns_once_and_runs_on_the_torch_path(monk
     monkeypatch.setattr(field_kernel, "_state", {})  # as in a fresh process
     monkeypatch.setattr(cpp_extension, "load", fail)
     model = helpers.make_model(MODELS["place"]())
-    encoded = frozen_scene(model)
+    with pytest.warns(RuntimeWarning, match="encoder's convolution runs on its torch path"):
+        encoded = frozen_scene(model)  # the encoder's kernel cannot be built either
     positions = positions_near_and_far()
     with pytest.warns(RuntimeWarning, match="g\\+\\+ not found"):
         phi = model.key_field(encoded, positions)
