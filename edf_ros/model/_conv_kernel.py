@@ -17,6 +17,7 @@ Built like the field kernel, into ``<its build directory>/edf_conv_messages``;
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -40,11 +41,18 @@ _NAME = "edf_conv_messages"
 
 def conv_kernel():
     """The compiled extension module, built on first use; None if it cannot be built."""
+    return load_extension(_NAME, _SOURCE, "the encoder's convolution", _build_directory())
+
+
+@functools.cache
+def _build_directory() -> Path | None:
+    """Its own folder beside the field kernel's (each build writes a build.ninja)."""
     directory = build_directory()
-    if directory is not None:
-        directory = directory / _NAME  # its own build.ninja beside the field kernel's
-        directory.mkdir(exist_ok=True)
-    return load_extension(_NAME, _SOURCE, "the encoder's convolution", directory)
+    if directory is None:
+        return None
+    directory = directory / _NAME
+    directory.mkdir(exist_ok=True)
+    return directory
 
 
 def load_kernels() -> tuple:

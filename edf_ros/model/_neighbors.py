@@ -15,6 +15,7 @@ equivariance.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -49,7 +50,6 @@ class CellGrid:
             self.dims = torch.ones(3, dtype=torch.long, device=device)
             self.keys = torch.zeros(0, dtype=torch.long, device=device)
             self.table = torch.zeros(1, 0, dtype=torch.long, device=device)
-            self.table_xyz = torch.zeros(1, 3, 0, dtype=points.dtype, device=device)
             return
         reach = math.ceil(self.radius / self.cell)
         self.origin = points.min(0).values - (reach + 1) * self.cell
@@ -78,10 +78,15 @@ class CellGrid:
             (len(counts) + 1, int(counts.max())), self.num_points, dtype=torch.long, device=device
         )
         self.table[row + 1, col] = point_idx
-        # candidate positions stored row by row: a lookup copies contiguous blocks instead
-        # of gathering points one by one (the largest single cost of an energy call)
-        # laid out (rows, 3, C) so the distance test sums three contiguous slabs
-        self.table_xyz = self._padded[self.table].transpose(1, 2).contiguous()
+
+    @functools.cached_property
+    def table_xyz(self) -> Tensor:
+        """(rows, 3, C) the candidates' positions, row by row, for :meth:`pairs`: a lookup
+        copies contiguous blocks instead of gathering points one by one (the largest single
+        cost of an energy call on the torch path), and the distance test sums three
+        contiguous slabs. Built on first use: the compiled kernels read ``table`` and
+        ``points`` instead (on a three-grid scene it is 15 MB)."""
+        return self._padded[self.table].transpose(1, 2).contiguous()
 
     @property
     def points(self) -> Tensor:
