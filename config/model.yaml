@@ -28,8 +28,9 @@ pick: &pick
 # only, the same weights as `pick`). Bottle picks, `full`, validation seeds 300000-300079,
 # the pick executed and judged with no place (2026-12-18, session 26): 60 of 80 against 48
 # with one grid (14 gained, 2 lost), two grids 56. It costs two more scene encodings: the
-# pick took 2.5-2.8 times as long (alternated calls, slow host), about 0.7 s at this
-# machine's normal speed, over the 0.5 s target. Shipped for the bottle.
+# pick took 2.5-2.8 times as long (alternated calls, slow host). With session 27's
+# convolution kernel `edf bench` reads 0.47 s on a quiet hour and 0.65 s on a busier one
+# (target 0.5 s). Shipped for the bottle.
 pick_grids:
   <<: *pick
   scene_grids: 3

@@ -10,7 +10,8 @@ hundreds (a fully connected product needs thousands per edge, which on a
 3,000-point scene means gigabytes of edge weights). Finite support: an edge
 longer than ``radius_cm`` does not exist and every radial weight vanishes
 smoothly as the length approaches it, so a point's feature depends only on
-points within ``num_layers * radius_cm``.
+points within ``num_layers * radius_cm``. Where no gradient is needed (inference), the
+summed messages come from a compiled pass (:mod:`._conv_kernel`, the same sums).
 """
 
 from __future__ import annotations
