@@ -5,7 +5,7 @@ infer_node:
     checkpoint_dir: ""
     sampler: default          # section of config/sampling.yaml (default | fast | paper)
     sampling_file: ""
-    num_samples: 10           # poses returned when a request asks for 0
+    num_samples: 0            # poses returned when a request asks for 0; 0: all found
     continuous: false         # true: sample on every processed scene/grasp cloud, publish targets
     continuous_settle_s: 0.1  # continuous: a scene and a grasp cloud within this make one place
     max_pending: 4            # requests queued behind the running one; more get 'busy'

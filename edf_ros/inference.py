@@ -28,8 +28,12 @@ class InferenceConfig:
     """Schedule: a section of ``sampling_file``."""
     sampling_file: str = ""
     """Sampling YAML; '' = the shipped config/sampling.yaml."""
-    num_samples: int = 10
-    """Distinct poses returned when a request asks for 0."""
+    num_samples: int = 0
+    """Distinct poses returned when a request asks for 0, and published as candidates in
+    continuous mode; 0: every distinct pose found, best first, as ``edf eval``'s planner
+    sees them. Its first feasible pose is often not among the ten best: the mock robot,
+    taking the first feasible of ten, failed places ``edf eval`` made (no candidate
+    passed its check, so it executed the first)."""
     continuous: bool = False
     """Sample a pick on every new scene cloud and a place on every new grasp cloud, and
     publish the best as pick_target / place_target; clouds that arrive together count
@@ -58,8 +62,8 @@ class InferenceConfig:
             raise ValueError("reach_min and reach_max must both be empty or both [x, y, z]")
         if not self.task and not self.checkpoint_dir:
             raise ValueError("set task (for the shipped models) or checkpoint_dir")
-        if self.num_samples < 1 or self.max_pending < 0 or self.torch_threads < 0:
-            raise ValueError("num_samples must be >= 1; max_pending, torch_threads >= 0")
+        if self.num_samples < 0 or self.max_pending < 0 or self.torch_threads < 0:
+            raise ValueError("num_samples, max_pending and torch_threads must be >= 0")
         if not self.continuous_settle_s >= 0:
             raise ValueError(f"continuous_settle_s must be >= 0, got {self.continuous_settle_s}")
 

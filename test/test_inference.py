@@ -72,3 +72,11 @@ def test_a_lone_cloud_asks_for_its_own_stage_and_a_stream_is_never_starved():
 def test_a_negative_settle_time_is_refused():
     with pytest.raises(ValueError, match="continuous_settle_s"):
         InferenceConfig(continuous_settle_s=-0.1)
+
+
+def test_num_samples_zero_serves_every_pose_found_and_negatives_are_refused():
+    """The mock robot executes the first feasible candidate, as ``edf eval``'s planner
+    does over every distinct pose; a default of ten left it none on some places."""
+    assert InferenceConfig().num_samples == 0
+    with pytest.raises(ValueError, match="num_samples"):
+        InferenceConfig(num_samples=-1)

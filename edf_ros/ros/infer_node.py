@@ -89,7 +89,7 @@ class InferNode(Node):
                 return
             time.sleep(self.config.continuous_settle_s)  # a cloud published with it joins
             stage = self.trigger.decide()
-            result, message = self.run(stage, None, None, self.config.num_samples, 0)
+            result, message = self.run(stage, None, None, self.config.num_samples or None, 0)
             if result is None:
                 self.get_logger().warning(f"continuous {stage}: {message}")
                 return
@@ -118,7 +118,7 @@ class InferNode(Node):
         for kind, cloud in (("scene", scene), ("grasp", grasp)):
             if cloud is not None:
                 self.latest[kind] = cloud
-        count = request.num_samples or self.config.num_samples
+        count = request.num_samples or self.config.num_samples or None  # None: all found
         result, message = self.run(request.task, scene, grasp, count, request.seed)
         response.success, response.message = result is not None, message
         if result is not None:
