@@ -1,16 +1,16 @@
 """The encoder convolution's summed messages as one compiled C++ pass (``_conv_messages.cpp``).
 
 Encoding a scene is the larger part of a pick (a 1,500-point scene on 1.7 cm voxels has
-about 30,000 edges; its second layer's 23 tensor-product paths took 270 of the
-encoder's 350 ms on one thread in torch). e3nn evaluates each path as einsums over
+about 30,000 edges; its second layer, 23 tensor-product paths, took 291 of the
+encoder's 354 ms on one thread in torch). e3nn evaluates each path as einsums over
 every edge's outer product of features and harmonics, a tensor per path and edge
 block; the kernel builds each edge's small (d1 x d3) path matrix from the harmonics
 once and applies it to every channel, adding the message straight into its
 destination's row. The same sums as ``TensorProduct`` then ``index_add``, rounded
 differently (tested against them in float64).
 
-Used where nothing needs a gradient (encoding at inference: ``policy``, the sampler,
-training's negative chains run under ``no_grad``); training's loss keeps e3nn's path.
+Used where nothing needs a gradient (every encoding at inference: the policy, the
+sampler, the restarts' fits); training encodes with gradients and keeps e3nn's path.
 Built like the field kernel, into ``<its build directory>/edf_conv_messages``;
 ``EDF_FIELD_KERNEL=torch`` turns both off.
 """
@@ -97,7 +97,7 @@ def path_table(tp: o3.TensorProduct, dtype: torch.dtype) -> tuple[Tensor, Tensor
                 weight,
                 first,
                 first + len(ijk),
-            ]  # fmt: skip
+            ]
         )
         weight += a.mul  # uvu with a single second-input channel: one weight per u
     if weight != tp.weight_numel:
