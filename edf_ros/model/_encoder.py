@@ -68,6 +68,7 @@ class _Convolution(nn.Module):
         self.gate = _gate_for(irreps_out)
         self.irreps_out = self.gate.irreps_out
         self.num_neighbors = num_neighbors
+        self._path_tables = {}  # the kernel's description of self.tp, per dtype (not saved)
         self.linear_in = o3.Linear(irreps_in, irreps_in)
         wanted = {ir for _, ir in self.gate.irreps_in}
         mid, instructions = [], []
@@ -105,11 +106,10 @@ class _Convolution(nn.Module):
         return summed
 
     def _path_table(self, dtype: torch.dtype):
-        """The kernel's description of ``self.tp``, built once per dtype (not saved)."""
-        tables = self.__dict__.setdefault("_path_tables", {})
-        if dtype not in tables:
-            tables[dtype] = conv_kernel.path_table(self.tp, dtype)
-        return tables[dtype]
+        """The kernel's description of ``self.tp``, built once per dtype."""
+        if dtype not in self._path_tables:
+            self._path_tables[dtype] = conv_kernel.path_table(self.tp, dtype)
+        return self._path_tables[dtype]
 
     def forward(
         self, features: Tensor, src: Tensor, dst: Tensor, edge_sh: Tensor, edge_basis: Tensor

@@ -34,9 +34,21 @@ def cloud(n=300, seed=0):
 
 
 def encode(model, points, features, path, monkeypatch):
+    """The encoding on the kernel (``path`` '') or on e3nn's path ('torch'), checking that
+    the kernel served every layer exactly when asked to."""
     monkeypatch.setenv(_field_kernel.KERNEL_ENV, path)
-    with torch.no_grad():
-        return model(points, features)
+    calls = []
+    original = _conv_kernel.summed_messages
+    monkeypatch.setattr(
+        _conv_kernel, "summed_messages", lambda *a: calls.append(1) or original(*a)
+    )
+    try:
+        with torch.no_grad():
+            out = model(points, features)
+    finally:
+        monkeypatch.setattr(_conv_kernel, "summed_messages", original)
+    assert len(calls) == (len(model.layers) if path == "" else 0)
+    return out
 
 
 def test_the_kernel_is_built():
