@@ -24,12 +24,27 @@ from torch import Tensor, nn
 
 from edf_ros.geometry import radius_neighbors
 from edf_ros.model import _conv_kernel as conv_kernel
+from edf_ros.model import _field_kernel as field_kernel
+from edf_ros.model._neighbors import CellGrid
 
 __all__ = ["EquivariantEncoder", "smooth_cutoff"]
 
 EDGE_BLOCK = 8192
 """Edges per tensor-product call. Measured on a 1,700-point scene (34,000 edges, one
 thread): blocks of 4,096-8,192 edges took 225-230 ms against 251 ms for one call."""
+
+
+def radius_graph(points: Tensor, radius: float) -> tuple[Tensor, Tensor]:
+    """``(dst, src)``: every pair of points closer than ``radius`` (self-pairs included),
+    sorted by ``dst`` then ``src``. Through the field kernel's neighbour grid where it is
+    built (a bottle scene's grid of 1,700 points: about 4 ms against 15-40 ms for the
+    dense ``cdist``). The pairs are the same but at the radius itself, where ``cdist``
+    rounds, and there an edge's radial weights are zero."""
+    if field_kernel.kernel_enabled() and field_kernel.supports(points):
+        if field_kernel.kernel() is not None:
+            grid = CellGrid(points, radius, 0.5, build_table=field_kernel.cell_table)
+            return field_kernel.grid_pairs(grid, points)
+    return radius_neighbors(points, points, radius)
 
 
 def smooth_cutoff(distance: Tensor, radius: float) -> Tensor:
@@ -180,7 +195,7 @@ class EquivariantEncoder(nn.Module):
         Returns:
             (N, irreps_out.dim) per-point features.
         """
-        dst, src = radius_neighbors(points_cm.detach(), points_cm.detach(), self.radius_cm)
+        dst, src = radius_graph(points_cm.detach(), self.radius_cm)
         not_self = dst != src
         dst, src = dst[not_self], src[not_self]
         vec = points_cm[src] - points_cm[dst]

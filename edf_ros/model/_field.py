@@ -48,6 +48,13 @@ _MAX_LOG_WEIGHT = 5.0
 _NO_TERMS = torch.zeros(0, dtype=torch.long)  # the kernel's recursion without directional channels
 
 
+def _table_builder(points: Tensor):
+    """The compiled build of the neighbour grid's table where it is built, else None (the
+    same table; the bottle pick's three stacked grids: 11-20 ms against 62-65 ms, busy host)."""
+    usable = field_kernel.kernel_enabled() and field_kernel.supports(points)
+    return field_kernel.cell_table if usable and field_kernel.kernel() is not None else None
+
+
 @dataclass
 class PointFeatures:
     """One encoded cloud, ready for field evaluations (all positions in centimetres).
@@ -166,7 +173,9 @@ class DescriptorField(nn.Module):
             points_cm=points_cm,
             descriptors=features[:, :dim].contiguous(),
             scalars=torch.cat((weight, features[:, dim + 1 :]), 1),
-            grid=CellGrid(points_cm, self.radius_cm, self.cell_fraction),
+            grid=CellGrid(
+                points_cm, self.radius_cm, self.cell_fraction, _table_builder(points_cm)
+            ),
             kappa=kappa,
             vacuum=kappa * self.vacuum_vector(features.dtype),
             directional_matrix=matrix,

@@ -18,6 +18,10 @@ machine one core is often slower, and an even split waits for it (place energy w
 its gradient for 1,000 poses, one process each: 18-32 ms over nine with an even split,
 19-21 ms over six with chunks).
 
+Two smaller passes serve the neighbour grids (``cell_table``: a :class:`CellGrid`'s table;
+``grid_pairs``: its exact pairs, the encoders' radius graph): the same tables and pairs as
+their torch versions, element for element.
+
 The kernel is built with torch's C++ extension tools on first use (about 30 s, needs a
 C++ compiler and ninja; ``make setup`` builds it) and cached. If it cannot
 be built, the field warns once and stays on the torch path. ``EDF_FIELD_KERNEL=torch``
@@ -39,8 +43,10 @@ from edf_ros.model._neighbors import CellGrid
 __all__ = [
     "build_directory",
     "cell_rows",
+    "cell_table",
     "compressed",
     "field_sums",
+    "grid_pairs",
     "kernel",
     "kernel_enabled",
     "load_extension",
@@ -276,6 +282,23 @@ def cell_rows(grid: CellGrid, positions: Tensor) -> Tensor:
         grid.dims,
         grid.cell,
     )
+
+
+def cell_table(points, origin, dims, cell, reach, radius) -> tuple[Tensor, Tensor]:
+    """:class:`CellGrid`'s occupied keys and candidate table in one compiled pass (the
+    same keys and rows; its ``build_table``)."""
+    keys, table = kernel().cell_table(points, origin, dims, cell, reach, radius)
+    return keys, table
+
+
+def grid_pairs(grid: CellGrid, queries: Tensor) -> tuple[Tensor, Tensor]:
+    """:meth:`CellGrid.pairs` in one compiled pass: the same pairs, in the same order."""
+    queries = queries.detach().contiguous()
+    rows = cell_rows(grid, queries)
+    query_index, point_index = kernel().grid_pairs(
+        queries, rows, grid.table, grid.points, grid.radius
+    )
+    return query_index, point_index
 
 
 def compressed(matrix: Tensor) -> tuple[Tensor, ...]:

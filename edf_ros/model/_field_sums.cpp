@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <cmath>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -545,6 +546,184 @@ torch::Tensor cell_rows(const torch::Tensor& positions, const torch::Tensor& key
   return rows;
 }
 
+torch::Tensor to_tensor(const std::vector<int64_t>& values, const torch::TensorOptions& index) {
+  auto tensor = torch::empty({static_cast<int64_t>(values.size())}, index);
+  std::copy(values.begin(), values.end(), tensor.data_ptr<int64_t>());
+  return tensor;
+}
+
+// The neighbour grid's candidate table (CellGrid.__init__): cell c lists, in ascending
+// order, every point p whose distance to c's box is below the radius, for the cells within
+// `reach` of p's own; the same keys and rows as the torch build, which sorts (point,
+// cell) pairs by key (tens of milliseconds on a three-grid scene). Counted twice over a
+// dense per-cell array (a counting sort), or sorted where the box has too many cells.
+template <typename scalar_t>
+std::vector<torch::Tensor> cell_table_kernel(const scalar_t* p, int64_t N, const scalar_t* origin,
+                                             const int64_t* dims, scalar_t cell, int64_t reach,
+                                             scalar_t limit, const torch::TensorOptions& index) {
+  const int64_t span = 2 * reach + 1;
+  std::vector<int64_t> home(3 * N);
+  for (int64_t i = 0; i < N; ++i)
+    for (int k = 0; k < 3; ++k)
+      home[3 * i + k] = static_cast<int64_t>(std::floor((p[3 * i + k] - origin[k]) / cell));
+  // visit(i, key) for every cell within reach of point i whose box comes closer than r
+  auto for_each_cell = [&](auto visit) {
+    for (int64_t i = 0; i < N; ++i) {
+      const scalar_t* x = p + 3 * i;
+      for (int64_t a = 0; a < span; ++a)
+        for (int64_t b = 0; b < span; ++b)
+          for (int64_t c = 0; c < span; ++c) {
+            const int64_t cells[3] = {home[3 * i] + a - reach, home[3 * i + 1] + b - reach,
+                                      home[3 * i + 2] + c - reach};
+            scalar_t d2 = 0;
+            for (int k = 0; k < 3; ++k) {
+              const scalar_t low = origin[k] + static_cast<scalar_t>(cells[k]) * cell;
+              const scalar_t gap = std::max(std::max(low - x[k], x[k] - low - cell), scalar_t(0));
+              d2 += gap * gap;
+            }
+            if (d2 < limit) visit(i, (cells[0] * dims[1] + cells[1]) * dims[2] + cells[2]);
+          }
+    }
+  };
+  const int64_t num_cells = dims[0] * dims[1] * dims[2];
+  std::vector<int64_t> keys;
+  int64_t width = 0;
+  if (num_cells <= (int64_t(1) << 23)) {  // 32 MB of counts at most
+    std::vector<int32_t> row_of(num_cells, 0);  // first the count per cell, then its row
+    for_each_cell([&](int64_t, int64_t key) { ++row_of[key]; });
+    for (int64_t key = 0; key < num_cells; ++key)
+      if (row_of[key]) {
+        width = std::max<int64_t>(width, row_of[key]);
+        keys.push_back(key);
+        row_of[key] = static_cast<int32_t>(keys.size());  // row 0 is the empty row
+      }
+    auto table = torch::full({static_cast<int64_t>(keys.size()) + 1, width}, N, index);
+    int64_t* t = table.data_ptr<int64_t>();
+    std::vector<int64_t> filled(keys.size() + 1, 0);
+    for_each_cell([&](int64_t i, int64_t key) {  // points in order: each row ascends
+      const int64_t row = row_of[key];
+      t[row * width + filled[row]++] = i;
+    });
+    return {to_tensor(keys, index), table};
+  }
+  std::vector<std::pair<int64_t, int64_t>> pairs;  // (key, point), found in point order
+  for_each_cell([&](int64_t i, int64_t key) { pairs.emplace_back(key, i); });
+  std::stable_sort(pairs.begin(), pairs.end(),
+                   [](const auto& u, const auto& v) { return u.first < v.first; });
+  std::vector<int64_t> starts;
+  for (size_t j = 0; j < pairs.size(); ++j)
+    if (j == 0 || pairs[j].first != pairs[j - 1].first) {
+      keys.push_back(pairs[j].first);
+      starts.push_back(j);
+    }
+  starts.push_back(pairs.size());
+  for (size_t r = 0; r < keys.size(); ++r) width = std::max(width, starts[r + 1] - starts[r]);
+  auto table = torch::full({static_cast<int64_t>(keys.size()) + 1, width}, N, index);
+  int64_t* t = table.data_ptr<int64_t>();
+  for (size_t r = 0; r < keys.size(); ++r)
+    for (int64_t j = starts[r]; j < starts[r + 1]; ++j)
+      t[(r + 1) * width + j - starts[r]] = pairs[j].second;
+  return {to_tensor(keys, index), table};
+}
+
+std::vector<torch::Tensor> cell_table(const torch::Tensor& points, const torch::Tensor& origin,
+                                      const torch::Tensor& dims, double cell, int64_t reach,
+                                      double radius) {
+  TORCH_CHECK(points.dim() == 2 && points.size(1) == 3 && points.is_contiguous() &&
+                  points.device().is_cpu(),
+              "points must be (N, 3), contiguous, on the CPU");
+  TORCH_CHECK(origin.numel() == 3 && origin.is_contiguous() &&
+                  origin.scalar_type() == points.scalar_type(),
+              "origin must be (3,) of the points' dtype");
+  TORCH_CHECK(dims.numel() == 3 && dims.is_contiguous() && dims.scalar_type() == torch::kInt64,
+              "dims must be (3,) int64");
+  TORCH_CHECK(reach >= 0 && cell > 0 && radius > 0, "reach >= 0, cell > 0 and radius > 0");
+  std::vector<torch::Tensor> out;
+  AT_DISPATCH_FLOATING_TYPES(points.scalar_type(), "cell_table", [&] {
+    // the torch build's test, in the points' dtype: squared gap < (r (1 + 1e-6))^2
+    const scalar_t limit = static_cast<scalar_t>(std::pow(radius * (1 + 1e-6), 2));
+    out = cell_table_kernel<scalar_t>(points.data_ptr<scalar_t>(), points.size(0),
+                                      origin.data_ptr<scalar_t>(), dims.data_ptr<int64_t>(),
+                                      static_cast<scalar_t>(cell), reach, limit,
+                                      dims.options());
+  });
+  return out;
+}
+
+// Every (query, point) pair closer than the radius, sorted by query and then point: the
+// neighbour grid's candidate rows with the exact distance test of CellGrid.pairs, counted
+// per query, then written (the encoder's radius graph; a dense cdist costs N x N).
+template <typename scalar_t>
+std::vector<torch::Tensor> grid_pairs_kernel(const scalar_t* x, int64_t M, const int64_t* rows,
+                                             const int64_t* table, int64_t width,
+                                             const scalar_t* p, int64_t N, scalar_t r2,
+                                             const torch::TensorOptions& index) {
+  auto close = [&](int64_t q, int64_t j) {
+    scalar_t d2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      const scalar_t d = p[3 * j + k] - x[3 * q + k];
+      d2 += d * d;
+    }
+    return d2 < r2;
+  };
+  std::vector<int64_t> start(M + 1, 0);
+  parallel_chunks(
+      M, 4 * kGrain, [] { return 0; },
+      [&](int, int64_t begin, int64_t end) {
+        for (int64_t q = begin; q < end; ++q) {
+          const int64_t* row = table + rows[q] * width;
+          int64_t n = 0;
+          for (int64_t c = 0; c < width && row[c] < N; ++c) n += close(q, row[c]);
+          start[q + 1] = n;
+        }
+      });
+  for (int64_t q = 0; q < M; ++q) start[q + 1] += start[q];
+  auto query_index = torch::empty({start[M]}, index);
+  auto point_index = torch::empty({start[M]}, index);
+  int64_t* qi = query_index.data_ptr<int64_t>();
+  int64_t* pi = point_index.data_ptr<int64_t>();
+  parallel_chunks(
+      M, 4 * kGrain, [] { return 0; },
+      [&](int, int64_t begin, int64_t end) {
+        for (int64_t q = begin; q < end; ++q) {
+          const int64_t* row = table + rows[q] * width;
+          int64_t e = start[q];
+          for (int64_t c = 0; c < width && row[c] < N; ++c)
+            if (close(q, row[c])) qi[e] = q, pi[e++] = row[c];
+        }
+      });
+  return {query_index, point_index};
+}
+
+std::vector<torch::Tensor> grid_pairs(const torch::Tensor& queries, const torch::Tensor& rows,
+                                      const torch::Tensor& table, const torch::Tensor& points,
+                                      double radius) {
+  for (const auto* t : {&queries, &points})
+    TORCH_CHECK(t->dim() == 2 && t->size(1) == 3 && t->is_contiguous() && t->device().is_cpu(),
+                "queries and points must be (M, 3) and (N, 3), contiguous, on the CPU");
+  TORCH_CHECK(queries.scalar_type() == points.scalar_type(), "queries and points: one dtype");
+  for (const auto* t : {&rows, &table})
+    TORCH_CHECK(t->device().is_cpu() && t->is_contiguous() && t->scalar_type() == torch::kInt64,
+                "indices must be int64 on the CPU");
+  TORCH_CHECK(table.dim() == 2 && rows.numel() == queries.size(0), "one row per query");
+  // a row's candidates: point indices, padded with N at its end (CellGrid's table)
+  const int64_t N = points.size(0);
+  TORCH_CHECK(table.numel() == 0 || (table.min().item<int64_t>() >= 0 &&
+                                     table.max().item<int64_t>() <= N),
+              "table entries must be point indices or the padding N");
+  TORCH_CHECK(rows.numel() == 0 || (rows.min().item<int64_t>() >= 0 &&
+                                    rows.max().item<int64_t>() < table.size(0)),
+              "rows must index the table");
+  std::vector<torch::Tensor> out;
+  AT_DISPATCH_FLOATING_TYPES(points.scalar_type(), "grid_pairs", [&] {
+    out = grid_pairs_kernel<scalar_t>(queries.data_ptr<scalar_t>(), queries.size(0),
+                                      rows.data_ptr<int64_t>(), table.data_ptr<int64_t>(),
+                                      table.size(1), points.data_ptr<scalar_t>(), N,
+                                      static_cast<scalar_t>(radius * radius), rows.options());
+  });
+  return out;
+}
+
 std::vector<torch::Tensor> pose_energy(torch::Tensor positions, torch::Tensor rows,
                                        torch::Tensor table, torch::Tensor points,
                                        torch::Tensor scalars, torch::Tensor descriptors,
@@ -624,4 +803,6 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("backward", &field_sums_backward, "gradient of those sums in the positions");
   m.def("pose_energy", &pose_energy, "EDF energy of a batch of poses, with its gradients");
   m.def("cell_rows", &cell_rows, "the neighbour grid's table row of each position");
+  m.def("cell_table", &cell_table, "the neighbour grid's occupied keys and candidate table");
+  m.def("grid_pairs", &grid_pairs, "every (query, point) pair closer than the radius");
 }

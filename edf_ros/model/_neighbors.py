@@ -32,9 +32,14 @@ class CellGrid:
         radius: neighbour radius, > 0.
         cell_fraction: cell edge as a fraction of ``radius``; smaller means
             tighter candidate lists but more cells.
+        build_table: optional ``(points, origin, dims, cell, reach, radius) -> (keys,
+            table)`` that builds the same keys and table as the torch code below (the
+            field kernel's ``cell_table``, several times faster).
     """
 
-    def __init__(self, points: Tensor, radius: float, cell_fraction: float = 0.5) -> None:
+    def __init__(
+        self, points: Tensor, radius: float, cell_fraction: float = 0.5, build_table=None
+    ) -> None:
         if not radius > 0:
             raise ValueError(f"radius must be > 0, got {radius}")
         if not 0 < cell_fraction <= 1:
@@ -55,6 +60,11 @@ class CellGrid:
         self.origin = points.min(0).values - (reach + 1) * self.cell
         extent = points.max(0).values - self.origin
         self.dims = torch.floor(extent / self.cell).long() + reach + 2
+        if build_table is not None:
+            self.keys, self.table = build_table(
+                points.contiguous(), self.origin, self.dims, self.cell, reach, self.radius
+            )
+            return
         home = torch.floor((points - self.origin) / self.cell).long()
         span = torch.arange(-reach, reach + 1, device=device)
         offsets = torch.cartesian_prod(span, span, span)  # (S, 3)

@@ -6,6 +6,7 @@ The kernel serves every field evaluation whose per-point features need no gradie
 
 import dataclasses
 import importlib.util
+import warnings
 from pathlib import Path
 
 import pytest
@@ -244,12 +245,16 @@ def test_without_a_compiler_the_field_warns_once_and_runs_on_the_torch_path(monk
     monkeypatch.setattr(field_kernel, "_state", {})  # as in a fresh process
     monkeypatch.setattr(cpp_extension, "load", fail)
     model = helpers.make_model(MODELS["place"]())
-    with pytest.warns(RuntimeWarning, match="encoder's convolution runs on its torch path"):
-        encoded = frozen_scene(model)  # the encoder's kernel cannot be built either
+    with pytest.warns(RuntimeWarning) as record:  # the encoder's radius graph asks first
+        encoded = frozen_scene(model)  # and the encoder's kernel cannot be built either
+    messages = [str(warning.message) for warning in record]
+    assert any("encoder's convolution runs on its torch path" in m for m in messages)
+    assert sum("g++ not found" in m and "descriptor field" in m for m in messages) == 1
     positions = positions_near_and_far()
-    with pytest.warns(RuntimeWarning, match="g\\+\\+ not found"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # remembered: no second build, no second warning
         phi = model.key_field(encoded, positions)
-    assert field_kernel.kernel() is None  # remembered: no second build, no second warning
+    assert field_kernel.kernel() is None
     monkeypatch.setenv("EDF_FIELD_KERNEL", "torch")
     assert torch.equal(phi, model.key_field(encoded, positions))
 
@@ -312,3 +317,65 @@ def test_kernel_cell_rows_equal_the_grids():
     expected = frozen.grid.cell_rows(positions[:-1])
     assert torch.equal(rows[:-1], expected)
     assert (expected[:500] > 0).any() and (rows[-3:] == 0).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, F64])
+def test_kernel_builds_the_grids_table(dtype, monkeypatch):
+    """The compiled build gives the torch build's keys and table, element for element: on
+    a scene-sized box (its counting sort), on a box with billions of cells (its sort),
+    for several radii and cell sizes; the field's grids take it where it is built."""
+    g = torch.Generator().manual_seed(9)
+    scene = (helpers.ball(2000, 0.1, g) * 100).to(dtype)
+    spread = (torch.rand(1500, 3, generator=g, dtype=F64) * 2000).to(dtype)
+    for points, radius, fraction in (
+        (scene, 2.5, 0.5),
+        (scene, 5.0, 0.34),
+        (scene, 4.0, 1.0),
+        (spread, 2.5, 0.5),
+    ):
+        expected = CellGrid(points, radius, fraction)
+        built = CellGrid(points, radius, fraction, build_table=field_kernel.cell_table)
+        assert torch.equal(built.keys, expected.keys)
+        assert torch.equal(built.table, expected.table)
+        assert built.table.shape[1] == expected.max_candidates > 1
+    assert int(CellGrid(spread, 2.5, 0.5).dims.prod()) > 2**23  # the sort's path was taken
+    calls = []
+    build = field_kernel.cell_table
+    monkeypatch.setattr(field_kernel, "cell_table", lambda *a: calls.append(1) or build(*a))
+    frozen = frozen_scene(helpers.make_model(MODELS["place"]()))
+    grid = frozen.grid
+    assert calls and torch.equal(grid.table, CellGrid(frozen.points_cm, grid.radius).table)
+
+
+def test_kernel_radius_graph_equals_the_dense_one():
+    """The encoder's radius graph through the grid: the dense cdist's pairs, in its order
+    (sorted by destination, then source), for float32 and float64 and an empty cloud;
+    the grid's own pairs agree too."""
+    from edf_ros.geometry import radius_neighbors
+    from edf_ros.model._encoder import radius_graph
+
+    g = torch.Generator().manual_seed(10)
+    for dtype in (torch.float32, F64):
+        points = (helpers.ball(1500, 0.1, g) * 100).to(dtype)
+        for radius in (2.0, 4.0):
+            dense = radius_neighbors(points, points, radius)
+            graph = radius_graph(points, radius)
+            grid = CellGrid(points, radius)
+            assert len(dense[0]) > 10 * len(points)
+            for pairs in (graph, field_kernel.grid_pairs(grid, points), grid.pairs(points)):
+                assert torch.equal(pairs[0], dense[0]) and torch.equal(pairs[1], dense[1])
+    empty = radius_graph(torch.zeros(0, 3), 4.0)
+    assert empty[0].shape == empty[1].shape == (0,)
+
+
+def test_kernel_grid_pairs_refuses_bad_tables():
+    grid = CellGrid(torch.rand(50, 3), 0.3)
+    queries = torch.rand(10, 3)
+    rows = field_kernel.cell_rows(grid, queries)
+    call = field_kernel.kernel().grid_pairs
+    with pytest.raises(RuntimeError, match="point indices"):
+        call(queries, rows, grid.table + 1, grid.points, 0.3)
+    with pytest.raises(RuntimeError, match="index the table"):
+        call(queries, rows + grid.table.shape[0], grid.table, grid.points, 0.3)
+    with pytest.raises(RuntimeError, match="one row per query"):
+        call(queries, rows[:-1], grid.table, grid.points, 0.3)
