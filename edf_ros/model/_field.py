@@ -50,7 +50,7 @@ _NO_TERMS = torch.zeros(0, dtype=torch.long)  # the kernel's recursion without d
 
 def _table_builder(points: Tensor):
     """The compiled build of the neighbour grid's table where it is built, else None (the
-    same table; the bottle pick's three stacked grids: 11-20 ms against 62-65 ms, busy host)."""
+    same table; 5,700 points of a bottle scene: 11-20 ms against 62-65 ms, on a busy host)."""
     usable = field_kernel.kernel_enabled() and field_kernel.supports(points)
     return field_kernel.cell_table if usable and field_kernel.kernel() is not None else None
 
