@@ -55,12 +55,21 @@ def parse_args(argv):
         action="store_true",
         help="also score the demonstrator's poses per stage: sampler or model lost a failure",
     )
+    parser.add_argument(
+        "--replans",
+        type=int,
+        default=2,
+        help="times a stage samples again with a new seed while the planner accepts none "
+        "of its poses (0: execute the best-ranked at once)",
+    )
     parser.add_argument("--out", required=True, type=Path, help="report folder")
     args = parser.parse_args(argv)
     if not args.table and (args.task is None or args.checkpoint is None):
         parser.error("--task and --checkpoint are required (or use --table)")
     if args.trials < 1:
         parser.error("--trials must be >= 1")
+    if args.replans < 0:
+        parser.error("--replans must be >= 0")
     if args.table and args.pick != "model":
         parser.error("--table evaluates the paper's protocol: the policy picks (no --pick)")
     return args
@@ -76,6 +85,7 @@ def evaluate(args, task: str, checkpoint: Path, scenario: str, out: Path) -> dic
         "checkpoint": str(checkpoint),
         "sampler": args.sampler,
         "pick": args.pick,
+        "replans": args.replans,
         "seeds": seeds,
         "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
@@ -91,6 +101,7 @@ def evaluate(args, task: str, checkpoint: Path, scenario: str, out: Path) -> dic
         num_images=args.images,
         expert_pick=args.pick == "expert",
         diagnose=args.diagnose,
+        replans=args.replans,
     )
     results = []
     bar = tqdm(trials, total=len(seeds), desc=f"eval {task}/{scenario}", unit="trial")

@@ -92,6 +92,11 @@ def summarize(results: list[TrialResult]) -> dict:
         "median_place_time_s": _median([r.place_time_s for r in results]),
         "failure_reasons": dict(reasons.most_common()),
         "pick_by": sorted({r.pick_by for r in results}),
+        # trials in which the planner accepted none of a stage's first poses and asked again
+        "replanned": {
+            "pick": sum(r.pick_replans > 0 for r in results),
+            "place": sum(r.place_replans > 0 for r in results),
+        },
         "diagnosis": {stage: d for stage, d in diagnosis.items() if d is not None},
     }
 
@@ -121,6 +126,18 @@ def _diagnosis_lines(summary: dict) -> list[str]:
     return lines
 
 
+def _replan_lines(header: dict, summary: dict) -> list[str]:
+    if "replans" not in header:
+        return []
+    counts = summary["replanned"]
+    return [
+        "",
+        f"Up to {header['replans']} replans per stage (new sampler seeds while the planner "
+        f"accepts no pose): pick replanned in {counts['pick']} trials, place in "
+        f"{counts['place']}.",
+    ]
+
+
 def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dict:
     """Write ``report.json`` and ``report.md`` into ``out_dir``; return the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -144,6 +161,7 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
         f"| **total** | **{_cell(summary['total'])}** |",
         "",
         f"Median inference time, pick / place: {time_text}.",
+        *_replan_lines(header, summary),
         "",
         "| failure reason | trials |",
         "|---|---|",

@@ -3,8 +3,12 @@
 One trial is the paper's protocol: observe the scene, sample ranked picks with
 the policy, execute the best one the planner accepts (valid, reachable,
 collision-free pre-grasp); observe the grasp cloud actually held and the scene, sample
-a place, execute it. Trials run in worker processes (one pybullet client and
-one single-threaded torch each), so both cores are used.
+a place, execute it. If the planner accepts none of a stage's poses, it asks the policy
+again with another sampler seed, up to ``replans`` times, as a robot's planner would
+(the shipped reports before 2026-12-22 had none: 64 of their 2,600 trials then executed
+a pose the planner had refused, and failed); after the last, it executes the best-ranked.
+Trials run in worker processes (one pybullet client and one single-threaded torch
+each), so both cores are used.
 
 Two options serve diagnosis rather than the paper's tables. ``expert_pick``: the
 scripted demonstrator picks, so the place rate measures the place model alone.
@@ -52,6 +56,9 @@ class TrialResult:
     place_detail: str = ""
     """Where the executed place pose put the held object against the fixture's goal (with
     the grasp as observed; Task.describe_place), success or not: '' if no place ran."""
+    pick_replans: int = 0
+    """How many times the planner asked for new pick poses (it accepted none before)."""
+    place_replans: int = 0
 
     @property
     def success(self) -> bool:
@@ -73,6 +80,7 @@ class StageOutcome:
     expert_energy: float | None = None
     detail: str = ""
     sampled: tuple | None = None
+    replans: int = 0
     """(scene, grasp, candidates, executed index): what the policy saw and returned."""
 
 
@@ -85,6 +93,7 @@ def run_trial(
     image_path=None,
     expert_pick: bool = False,
     diagnose: bool = False,
+    replans: int = 0,
 ) -> TrialResult:
     """Run one trial; never raises for a policy or execution failure (it is recorded).
 
@@ -93,6 +102,8 @@ def run_trial(
             policy.
         diagnose: record the model's energies of the executed and the demonstrator's
             poses for each stage the policy ran.
+        replans: how often a stage samples again when the planner accepts none of its
+            poses (see the module's docstring).
     """
     from edf_ros.sim import Episode
 
@@ -100,10 +111,11 @@ def run_trial(
         if expert_pick:
             pick = _expert_pick(episode, seed)
         else:
-            pick = _stage(policy, episode, "pick", None, seed + 1, diagnose)
+            pick = _stage(policy, episode, "pick", None, seed + 1, diagnose, replans)
         place = StageOutcome(False, "pick failed")
         if pick.success:
-            place = _stage(policy, episode, "place", episode.observe_grasp(), seed + 2, diagnose)
+            grasp = episode.observe_grasp()
+            place = _stage(policy, episode, "place", grasp, seed + 2, diagnose, replans)
         if image_path is not None:
             save_trial_image(
                 episode,
@@ -136,6 +148,8 @@ def run_trial(
         place.energy,
         place.expert_energy,
         place.detail,
+        pick.replans,
+        place.replans,
     )
 
 
@@ -154,19 +168,40 @@ def _expert_pick(episode, seed: int) -> StageOutcome:
     return StageOutcome(result.success, result.reason, pose=pose)
 
 
-def _stage(policy, episode, stage: str, grasp, seed: int, diagnose: bool) -> StageOutcome:
-    """Sample ranked poses for ``stage``, execute the best feasible one."""
+def replan_seed(seed: int, attempt: int) -> int:
+    """The sampler seed of a stage's ``attempt``-th replan: apart from every trial's own
+    stage seeds (which are consecutive integers)."""
+    return int(np.random.SeedSequence([seed, attempt]).generate_state(1)[0])
+
+
+def _stage(
+    policy, episode, stage: str, grasp, seed: int, diagnose: bool, replans: int = 0
+) -> StageOutcome:
+    """Sample ranked poses for ``stage``, execute the best feasible one (sampling again,
+    up to ``replans`` times, while the planner accepts none)."""
     from edf_ros.policy import PolicyError
 
     scene = episode.observe_scene()
-    try:
-        reach = (episode.config.execution.reach_min, episode.config.execution.reach_max)
-        candidates = policy.infer(stage, scene, grasp, seed=seed, reach_box=reach)
-    except PolicyError as error:
-        return StageOutcome(False, f"policy: {error}")
-    index = episode.first_feasible_index(stage, candidates.poses)
+    reach = (episode.config.execution.reach_min, episode.config.execution.reach_max)
+    time_s = 0.0
+    for attempt in range(replans + 1):
+        try:
+            candidates = policy.infer(
+                stage,
+                scene,
+                grasp,
+                seed=seed if attempt == 0 else replan_seed(seed, attempt),
+                reach_box=reach,
+            )
+        except PolicyError as error:
+            return StageOutcome(False, f"policy: {error}")
+        time_s += candidates.timings["total"]
+        index = episode.feasible_index(stage, candidates.poses)
+        if index is not None:
+            break
+    index = 0 if index is None else index  # none accepted: the best-ranked, refused
     pose = candidates.poses[index]
-    outcome = StageOutcome(False, "", candidates.timings["total"], pose)
+    outcome = StageOutcome(False, "", time_s, pose, replans=attempt)
     outcome.sampled = (scene, grasp, candidates, index)
     if diagnose:  # before executing: the demonstrator's pose for the scene the model saw
         outcome.energy = float(candidates.energies[index])
@@ -243,7 +278,7 @@ def _init_worker(checkpoint_dir, sampler_name, sim_config):
 def _run_in_worker(job):
     if "error" in _WORKER:
         raise _WORKER["error"]
-    task, scenario, seed, image_path, expert_pick, diagnose = job
+    task, scenario, seed, image_path, expert_pick, diagnose, replans = job
     return run_trial(
         _WORKER["policy"],
         task,
@@ -253,6 +288,7 @@ def _run_in_worker(job):
         image_path,
         expert_pick,
         diagnose,
+        replans,
     )
 
 
@@ -268,9 +304,10 @@ def run_trials(
     num_images: int = 4,
     expert_pick: bool = False,
     diagnose: bool = False,
+    replans: int = 0,
 ) -> Iterator[TrialResult]:
     """Yield trial results as they finish (in seed order), from ``workers`` processes
-    (``expert_pick`` and ``diagnose`` as in :func:`run_trial`).
+    (``expert_pick``, ``diagnose`` and ``replans`` as in :func:`run_trial`).
 
     Raises:
         PolicyError: the checkpoints or the schedule cannot be loaded (at the first result).
@@ -285,6 +322,7 @@ def run_trials(
             else os.path.join(image_dir, f"trial_{seed}.png"),
             expert_pick,
             diagnose,
+            replans,
         )
         for i, seed in enumerate(seeds)
     ]

@@ -385,8 +385,13 @@ class Episode:
         """Index of the best-ranked of ``poses`` the robot's planner accepts for ``stage``
         (its precheck returns ''), as in the paper ("the lowest-energy feasible pose");
         0 if it accepts none."""
+        index = self.feasible_index(stage, poses)
+        return 0 if index is None else index
+
+    def feasible_index(self, stage: str, poses) -> int | None:
+        """As :meth:`first_feasible_index`, but None if the planner accepts none."""
         check = self.pick_precheck if stage == "pick" else self.place_precheck
-        return next((i for i, pose in enumerate(poses) if not check(pose)), 0)
+        return next((i for i, pose in enumerate(poses) if not check(pose)), None)
 
     def _pick_precheck(self, T) -> str:
         """As :meth:`pick_precheck`, but leaves the open gripper at the pre-grasp pose."""

@@ -40,6 +40,19 @@ class ScoringPolicy(FixedPosePolicy):
         return np.linspace(self.expert + 1, self.expert, len(poses))
 
 
+class SequencePolicy(FixedPosePolicy):
+    """Answers call k with ``poses[min(k, last)]``, and records the seeds it was given."""
+
+    def __init__(self, poses):
+        super().__init__(poses[0])
+        self.poses, self.seeds = poses, []
+
+    def infer(self, stage, scene, grasp=None, num_samples=None, seed=None, reach_box=None):
+        self.pose = self.poses[min(len(self.seeds), len(self.poses) - 1)]
+        self.seeds.append(seed)
+        return super().infer(stage, scene, grasp, num_samples, seed, reach_box)
+
+
 class RefusingPolicy:
     def infer(self, *args, **kwargs):
         raise PolicyError("no pick model loaded")
@@ -231,3 +244,27 @@ def test_eval_with_an_unloadable_checkpoint_fails_fast_with_the_reason(tmp_path)
     assert done.returncode == 1
     assert "cannot load" in done.stderr and "place.pt" in done.stderr
     assert not (tmp_path / "report" / "report.json").exists()
+
+
+@pytest.mark.slow
+def test_a_stage_samples_again_while_the_planner_accepts_none_of_its_poses():
+    from edf_ros.evaluation.runner import replan_seed
+    from edf_ros.sim import Episode
+
+    far_away = np.eye(4)
+    far_away[:3, 3] = [5.0, 5.0, 5.0]
+    with Episode("mug", "upright", 3) as episode:  # the trial's world, built alike
+        grasp = episode.expert_pick_pose(rng=np.random.default_rng(0))
+    policy = SequencePolicy([far_away, grasp])
+    result = run_trial(policy, "mug", "upright", seed=3, replans=2)
+    assert result.pick_success and result.pick_replans == 1
+    assert policy.seeds[:2] == [4, replan_seed(4, 1)]  # the stage's seed, then a new one
+    assert len(set(replan_seed(4, k) for k in range(1, 50)) | set(range(10**6))) == 10**6 + 49
+    assert summarize([result])["replanned"] == {"pick": 1, "place": result.place_replans > 0}
+    never = SequencePolicy([far_away])
+    refused = run_trial(never, "mug", "upright", seed=3, replans=2)
+    assert not refused.pick_success and "reach box" in refused.pick_reason
+    assert refused.pick_replans == 2 and len(never.seeds) == 3
+    at_once = SequencePolicy([far_away, grasp])
+    assert run_trial(at_once, "mug", "upright", seed=3).pick_replans == 0
+    assert len(at_once.seeds) == 1
