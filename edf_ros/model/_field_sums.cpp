@@ -581,7 +581,12 @@ std::vector<torch::Tensor> cell_table_kernel(const scalar_t* p, int64_t N, const
               const scalar_t gap = std::max(std::max(low - x[k], x[k] - low - cell), scalar_t(0));
               d2 += gap * gap;
             }
-            if (d2 < limit) visit(i, (cells[0] * dims[1] + cells[1]) * dims[2] + cells[2]);
+            if (d2 < limit) {
+              // inside the box by construction (CellGrid pads it by reach + 1 cells)
+              for (int k = 0; k < 3; ++k)
+                TORCH_CHECK(cells[k] >= 0 && cells[k] < dims[k], "cell outside the grid");
+              visit(i, (cells[0] * dims[1] + cells[1]) * dims[2] + cells[2]);
+            }
           }
     }
   };
@@ -638,6 +643,7 @@ std::vector<torch::Tensor> cell_table(const torch::Tensor& points, const torch::
   TORCH_CHECK(dims.numel() == 3 && dims.is_contiguous() && dims.scalar_type() == torch::kInt64,
               "dims must be (3,) int64");
   TORCH_CHECK(reach >= 0 && cell > 0 && radius > 0, "reach >= 0, cell > 0 and radius > 0");
+  TORCH_CHECK(torch::isfinite(points).all().item<bool>(), "points must be finite");
   std::vector<torch::Tensor> out;
   AT_DISPATCH_FLOATING_TYPES(points.scalar_type(), "cell_table", [&] {
     // the torch build's test, in the points' dtype: squared gap < (r (1 + 1e-6))^2
