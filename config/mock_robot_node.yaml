@@ -9,3 +9,6 @@ mock_robot_node:
     planning_frame: world
     input: target             # target: execute <stage>_target poses; candidates: the best
                               # feasible pose of the ranked <stage>_candidates (PoseArray)
+    replans: 2                # candidates: where the planner accepts none, sample again
+                              # (fresh seed, latest clouds) up to this many times, as edf eval
+    sample_service: /infer_node/sample_poses   # the SamplePoses service asked to sample again

@@ -1,10 +1,12 @@
 """mock_robot_node: a PyBullet robot and camera bridge for the EDF pipeline.
 
 Publishes the scene cloud (planning frame) on ``scene_cloud_raw``; executes
-``pick_target`` / ``place_target`` poses; after a pick, publishes the scene
-then the grasp cloud (gripper frame) on ``grasp_cloud_raw``; reports every
-stage on ``execution_result``. ``~/reset`` (std_srvs/Trigger) starts the next
-seeded episode.
+``pick_target`` / ``place_target`` poses, or the best feasible of the ranked
+``pick_candidates`` / ``place_candidates``; where its planner accepts none of them it
+asks the sampling service for new ones (``replans`` times, as ``edf eval`` does) before
+it executes the best-ranked. After a pick it publishes the scene then the grasp cloud
+(gripper frame) on ``grasp_cloud_raw``; it reports every stage on
+``execution_result``. ``~/reset`` (std_srvs/Trigger) starts the next seeded episode.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from edf_interfaces.msg import ExecutionResult
+from edf_interfaces.srv import SamplePoses
 from edf_ros.ros.conversions import pose_msg_to_transform, transform_to_pose_msg
 from edf_ros.ros.parameters import declare_config
 from edf_ros.ros.pointcloud2 import cloud_to_msg
@@ -57,6 +60,13 @@ class MockRobotNode(Node):
                     lambda m, s=stage: self.on_candidates(s, m),
                     LATCHED,
                 )
+        # Where the planner accepts no candidate: sample again from this service (empty
+        # clouds: the latest it received; seed 0: a fresh seed), up to `replans` times.
+        self.replans = self.declare_parameter("replans", 2).value
+        if self.replans < 0:
+            raise ValueError(f"replans must be >= 0, got {self.replans}")
+        service = self.declare_parameter("sample_service", "/infer_node/sample_poses").value
+        self.sampler = self.create_client(SamplePoses, service)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.publish_cloud("scene", self.robot.scene_cloud())
         self.get_logger().info(
@@ -70,13 +80,65 @@ class MockRobotNode(Node):
     def on_candidates(self, stage: str, msg: PoseArray) -> None:
         if not msg.poses:
             return
+        if stage == "pick" and self.robot.holding:  # its planner checks would move the gripper
+            self.get_logger().info("ignoring pick_candidates: already holding an object")
+            return
         try:
             poses = [pose_msg_to_transform(p) for p in msg.poses]
         except ValueError as error:
             self.report(stage, False, str(error), PoseStamped(header=msg.header))
             return
-        best = self.robot.first_feasible(stage, poses) if self.robot.episode else poses[0]
-        self.on_target(stage, PoseStamped(header=msg.header, pose=transform_to_pose_msg(best)))
+        self.choose(stage, msg.header, poses, self.replans)
+
+    def choose(self, stage: str, header: Header, poses: list, replans_left: int) -> None:
+        """Execute the best feasible of ``poses``, or ask for new ones while none is and
+        replans are left; the best-ranked when none is feasible and none are left."""
+        index = self.robot.feasible_index(stage, poses)
+        if index is None and replans_left > 0:
+            if self.sampler.service_is_ready():
+                attempt = self.replans - replans_left + 1
+                self.get_logger().info(
+                    f"{stage}: the planner accepts none of {len(poses)} candidates; "
+                    f"sampling again ({attempt} of {self.replans})"
+                )
+                episode = (self.robot.seed, self.robot.step)
+                future = self.sampler.call_async(SamplePoses.Request(task=stage))
+                future.add_done_callback(
+                    lambda f: self.on_resampled(stage, header, poses, replans_left, episode, f)
+                )
+                return
+            self.get_logger().warning(
+                f"{stage}: the planner accepts none of the candidates and the sampling "
+                f"service {self.sampler.srv_name} is not available: executing the best-ranked"
+            )
+        pose = transform_to_pose_msg(poses[0 if index is None else index])
+        self.on_target(stage, PoseStamped(header=header, pose=pose))
+
+    def on_resampled(self, stage, header, previous, replans_left, episode, future) -> None:
+        if (self.robot.seed, self.robot.step) != episode:
+            self.get_logger().warning(f"{stage}: new samples arrived after the episode moved on")
+            return
+        response = future.result()
+        problem = ""
+        if response is None or not response.success:
+            problem = response.message if response is not None else "no response"
+        elif not response.poses:
+            problem = "no poses"
+        elif response.poses[0].header.frame_id != self.planning_frame:
+            problem = f"poses in frame '{response.poses[0].header.frame_id}'"
+        if problem:
+            self.get_logger().warning(
+                f"{stage}: sampling again failed ({problem}): executing the best-ranked"
+            )
+            self.choose(stage, header, previous, 0)
+            return
+        try:
+            poses = [pose_msg_to_transform(p.pose) for p in response.poses]
+        except ValueError as error:
+            self.get_logger().warning(f"{stage}: sampled poses malformed ({error})")
+            self.choose(stage, header, previous, 0)
+            return
+        self.choose(stage, response.poses[0].header, poses, replans_left - 1)
 
     def on_target(self, stage: str, msg: PoseStamped) -> None:
         if msg.header.frame_id != self.planning_frame:

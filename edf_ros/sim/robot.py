@@ -93,11 +93,18 @@ class MockRobot:
             return StageResult(False, "not holding an object")
         return self._after(self.episode.execute_place(pose), "place")
 
+    def feasible_index(self, stage: str, poses: list[np.ndarray]) -> int | None:
+        """Index of the best-ranked candidate the robot's planner accepts, None if it
+        accepts none. The candidates are kept for the stage's picture (the first marked
+        as chosen where none is accepted)."""
+        index = self.episode.feasible_index(stage, poses)
+        self.candidates[stage] = (list(poses), 0 if index is None else index)
+        return index
+
     def first_feasible(self, stage: str, poses: list[np.ndarray]) -> np.ndarray:
         """The best-ranked candidate the robot's planner accepts (the first if none is)."""
-        index = self.episode.first_feasible_index(stage, poses)
-        self.candidates[stage] = (list(poses), index)
-        return poses[index]
+        index = self.feasible_index(stage, poses)
+        return poses[0 if index is None else index]
 
     def _after(self, result: StageResult, stage: str) -> StageResult:
         self.step += 1

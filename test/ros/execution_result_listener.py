@@ -14,6 +14,7 @@ def summary(msg) -> dict:
         "success": msg.success,
         "reason": msg.reason,
         "frame_id": msg.pose.header.frame_id,
+        "position": [msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z],
     }
 
 
