@@ -172,6 +172,32 @@ def test_a_monitor_that_joins_late_still_gets_the_result(start_process, script_c
 FAR_AWAY = ["5.0", "5.0", "5.0"]  # outside the gripper's reach: the planner refuses it
 
 
+def candidates_robot(start_process, *parameters):
+    robot = start_process(
+        node_command(
+            "edf_ros.ros.mock_robot_node",
+            "sim_profile:=ci",
+            "scenario:=upright",
+            "input:=candidates",
+            *parameters,
+        ),
+        "robot",
+    )
+    robot.wait_for(r"\[mock_robot_node\]: ready", timeout=90)
+    return robot
+
+
+def listen_and_send_far_candidates(start_process, script_command):
+    """Start a result listener, then publish one unreachable pick candidate."""
+    listener = start_process(script_command("execution_result_listener.py"), "listener")
+    listener.wait_for("LISTENING", timeout=60)
+    start_process(
+        script_command("pose_array_publisher.py") + ["pick_candidates", "world", *FAR_AWAY],
+        "candidates",
+    )
+    return listener
+
+
 def test_a_robot_whose_planner_accepts_no_candidate_asks_for_new_ones(
     start_process, script_command, tiny_models
 ):
@@ -179,25 +205,10 @@ def test_a_robot_whose_planner_accepts_no_candidate_asks_for_new_ones(
         node_command("edf_ros.ros.perception_node", "input_qos:=latched"), "perception"
     )
     infer_node(start_process, tiny_models)
-    robot = start_process(
-        node_command(
-            "edf_ros.ros.mock_robot_node",
-            "sim_profile:=ci",
-            "scenario:=upright",
-            "input:=candidates",
-            "replans:=2",
-        ),
-        "robot",
-    )
-    robot.wait_for(r"\[mock_robot_node\]: ready", timeout=90)
+    robot = candidates_robot(start_process, "replans:=2")
     perception.wait_for(r"scene cloud: \d+ -> \d+ points", timeout=60)
     time.sleep(2.0)  # the processed scene reaches infer_node, the sampling's latest cloud
-    listener = start_process(script_command("execution_result_listener.py"), "listener")
-    listener.wait_for("LISTENING", timeout=60)
-    start_process(
-        script_command("pose_array_publisher.py") + ["pick_candidates", "world", *FAR_AWAY],
-        "candidates",
-    )
+    listener = listen_and_send_far_candidates(start_process, script_command)
     robot.wait_for(r"pick: the planner accepts none of 1 candidates; sampling again \(1 of 2\)")
     result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=180).group(1))
     assert result["task"] == "pick" and result["frame_id"] == "world", result
@@ -207,23 +218,8 @@ def test_a_robot_whose_planner_accepts_no_candidate_asks_for_new_ones(
 def test_without_a_sampling_service_the_robot_executes_the_best_ranked(
     start_process, script_command
 ):
-    robot = start_process(
-        node_command(
-            "edf_ros.ros.mock_robot_node",
-            "sim_profile:=ci",
-            "scenario:=upright",
-            "input:=candidates",
-            "sample_service:=/no_such_service",
-        ),
-        "robot",
-    )
-    robot.wait_for(r"\[mock_robot_node\]: ready", timeout=90)
-    listener = start_process(script_command("execution_result_listener.py"), "listener")
-    listener.wait_for("LISTENING", timeout=60)
-    start_process(
-        script_command("pose_array_publisher.py") + ["pick_candidates", "world", *FAR_AWAY],
-        "candidates",
-    )
+    robot = candidates_robot(start_process, "sample_service:=/no_such_service")
+    listener = listen_and_send_far_candidates(start_process, script_command)
     robot.wait_for(r"service /no_such_service is not available: executing the best-ranked")
     result = json.loads(listener.wait_for(r"^RESULT (.*)$", timeout=60).group(1))
     assert result["position"] == [5.0, 5.0, 5.0] and not result["success"], result
