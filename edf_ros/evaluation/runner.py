@@ -59,6 +59,7 @@ class TrialResult:
     pick_replans: int = 0
     """How many times the planner asked for new pick poses (it accepted none before)."""
     place_replans: int = 0
+    """The same for the place."""
 
     @property
     def success(self) -> bool:
@@ -80,8 +81,9 @@ class StageOutcome:
     expert_energy: float | None = None
     detail: str = ""
     sampled: tuple | None = None
-    replans: int = 0
     """(scene, grasp, candidates, executed index): what the policy saw and returned."""
+    replans: int = 0
+    """How many times the stage sampled again; its time is that of every sampling."""
 
 
 def run_trial(
