@@ -80,7 +80,7 @@ class MockRobotNode(Node):
     def on_candidates(self, stage: str, msg: PoseArray) -> None:
         if not msg.poses:
             return
-        if stage == "pick" and self.robot.holding:  # its planner checks would move the gripper
+        if stage == "pick" and self.robot.holding:  # its planner refuses every pick then
             self.get_logger().info("ignoring pick_candidates: already holding an object")
             return
         try:

@@ -381,15 +381,10 @@ class Episode:
             return f"place pose: held object sinks into {depths}"
         return ""
 
-    def first_feasible_index(self, stage: str, poses) -> int:
+    def feasible_index(self, stage: str, poses) -> int | None:
         """Index of the best-ranked of ``poses`` the robot's planner accepts for ``stage``
         (its precheck returns ''), as in the paper ("the lowest-energy feasible pose");
-        0 if it accepts none."""
-        index = self.feasible_index(stage, poses)
-        return 0 if index is None else index
-
-    def feasible_index(self, stage: str, poses) -> int | None:
-        """As :meth:`first_feasible_index`, but None if the planner accepts none."""
+        None if it accepts none."""
         check = self.pick_precheck if stage == "pick" else self.place_precheck
         return next((i for i, pose in enumerate(poses) if not check(pose)), None)
 

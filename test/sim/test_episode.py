@@ -155,7 +155,7 @@ def test_pick_checks_while_holding_refuse_without_dropping_the_object(ci_config)
         assert episode.execute_pick(grasp)
         held = episode._held_in_gripper()
         assert episode.pick_precheck(grasp) == "already holding an object"
-        assert episode.first_feasible_index("pick", [grasp]) == 0
+        assert episode.feasible_index("pick", [grasp]) is None
         episode.world.step(episode.world.steps_for(0.5))
         np.testing.assert_allclose(episode._held_in_gripper(), held, atol=1e-3)
         assert episode.execute_place(episode.expert_place_pose())
