@@ -299,17 +299,34 @@ def _scaling_row(name: str, value: int, runs: list) -> dict:
     }
 
 
-def measure_training(task: str, config: BenchConfig, sim_profile: str = "default") -> dict:
-    """Seconds per training iteration at config/train.yaml (a few iterations on a few
-    scripted demos) and the time to a finished model, extrapolated to the configured
-    iteration count."""
+def training_recipe(task: str, stage: str):
+    """The training and model configs of ``stage``: those dumped beside the shipped
+    ``models/<task>/`` checkpoint (the recipe that made it, e.g. the bottle's place trains
+    twice) when present, else config/train.yaml's and config/model.yaml's sections."""
     from edf_ros.config import load_config
-    from edf_ros.model import EDFModel, load_model_config
+    from edf_ros.model import load_model_config
+    from edf_ros.paths import config_path, models_dir
+    from edf_ros.training import TrainConfig
+
+    shipped = models_dir() / task
+    train_path, model_path = shipped / f"{stage}_train.yaml", shipped / f"{stage}_model.yaml"
+    if train_path.exists() and model_path.exists():
+        return load_config(TrainConfig, train_path), load_model_config(model_path), str(shipped)
+    train = load_config(TrainConfig, config_path("train.yaml"), stage)
+    return train, load_model_config(config_path("model.yaml"), stage), "config/"
+
+
+def measure_training(task: str, config: BenchConfig, sim_profile: str = "default") -> dict:
+    """Seconds per training iteration at the stage's recipe (:func:`training_recipe`; a
+    few iterations on a few scripted demos) and the time to a finished model,
+    extrapolated to the recipe's iterations and restarts."""
+    from edf_ros.config import load_config
+    from edf_ros.model import EDFModel
     from edf_ros.paths import config_path
     from edf_ros.policy import load_sampler_config
     from edf_ros.sim import SimConfig
     from edf_ros.sim.demos import run_expert
-    from edf_ros.training import StageExample, TrainConfig, train_stage
+    from edf_ros.training import StageExample, train_stage
 
     sim = load_config(SimConfig, config_path("sim.yaml"), sim_profile)
     start = time.perf_counter()
@@ -330,7 +347,7 @@ def measure_training(task: str, config: BenchConfig, sim_profile: str = "default
     }
     total_extrapolated = 0.0
     for stage in STAGES:
-        train = load_config(TrainConfig, config_path("train.yaml"), stage)
+        train, model_config, recipe = training_recipe(task, stage)
         short = dataclasses.replace(
             train, iterations=config.train_iterations, checkpoint_every=config.train_iterations
         )
@@ -342,7 +359,7 @@ def measure_training(task: str, config: BenchConfig, sim_profile: str = "default
         ]
         sampler = load_sampler_config(train.mcmc_sampler) if train.estimator == "mcmc" else None
         torch.manual_seed(train.seed)
-        model = EDFModel(load_model_config(config_path("model.yaml"), stage))
+        model = EDFModel(model_config)
         with tempfile.TemporaryDirectory() as folder, PeakMemory() as peak:
             log = train_stage(model, examples, short, Path(folder), stage, sampler, False)
         seconds = [record["seconds"] for record in log[1:]]  # the first is the warm-up
@@ -351,6 +368,7 @@ def measure_training(task: str, config: BenchConfig, sim_profile: str = "default
         extrapolated = per_iteration["median"] * train.iterations * train.restarts.count
         total_extrapolated += extrapolated
         out["stages"][stage] = {
+            "recipe": recipe,
             "estimator": train.estimator,
             "demos_per_iteration": train.demos_per_iteration,
             "iterations_timed": len(seconds),

@@ -207,15 +207,16 @@ def _training_table(report: dict) -> list[str]:
     if "error" in training:
         return ["## Training", "", training["error"], ""]
     lines = [
-        f"## Training ({training['task']}, config/train.yaml, {training['demos']} demos)",
+        f"## Training ({training['task']}, {training['demos']} demos)",
         "",
-        "| stage | estimator | s / iteration | iterations x restarts | finished model "
-        "(extrapolated) |",
-        "|---|---|---|---|---|",
+        "| stage | recipe | estimator | s / iteration | iterations x restarts | finished "
+        "model (extrapolated) |",
+        "|---|---|---|---|---|---|",
     ]
     for stage, t in training["stages"].items():
         lines.append(
-            f"| {stage} | {t['estimator']} | {_s(t['seconds_per_iteration'])} | "
+            f"| {stage} | {t.get('recipe', 'config/')} | {t['estimator']} | "
+            f"{_s(t['seconds_per_iteration'])} | "
             f"{t['configured_iterations']} x {t.get('restarts', 1)} | "
             f"{t['finished_model_s_extrapolated'] / 60:.1f} min |"
         )

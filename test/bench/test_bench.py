@@ -46,6 +46,7 @@ def test_quick_bench_writes_json_markdown_and_plot(tmp_path):
     for stage in ("pick", "place"):
         training = report["training"]["stages"][stage]
         assert training["finished_model_s_extrapolated"] > 0
+        assert training["recipe"].endswith("models/mug")  # the shipped model's own recipe
     ros = report["ros"]
     assert "error" not in ros, ros.get("error")
     assert ros["startup_until_service_seen_s"] > 0 and ros["peak_rss_mb"] > 0
