@@ -111,8 +111,10 @@ class MockRobotNode(Node):
                 f"{stage}: the planner accepts none of the candidates and the sampling "
                 f"service {self.sampler.srv_name} is not available: executing the best-ranked"
             )
-        pose = transform_to_pose_msg(poses[0 if index is None else index])
-        self.on_target(stage, PoseStamped(header=header, pose=pose))
+        self.execute(stage, header, poses[0 if index is None else index])
+
+    def execute(self, stage: str, header: Header, pose) -> None:
+        self.on_target(stage, PoseStamped(header=header, pose=transform_to_pose_msg(pose)))
 
     def on_resampled(self, stage, header, previous, replans_left, episode, future) -> None:
         if (self.robot.seed, self.robot.step) != episode:
@@ -130,13 +132,13 @@ class MockRobotNode(Node):
             self.get_logger().warning(
                 f"{stage}: sampling again failed ({problem}): executing the best-ranked"
             )
-            self.choose(stage, header, previous, 0)
+            self.execute(stage, header, previous[0])  # the planner refused all of them
             return
         try:
             poses = [pose_msg_to_transform(p.pose) for p in response.poses]
         except ValueError as error:
             self.get_logger().warning(f"{stage}: sampled poses malformed ({error})")
-            self.choose(stage, header, previous, 0)
+            self.execute(stage, header, previous[0])
             return
         self.choose(stage, response.poses[0].header, poses, replans_left - 1)
 

@@ -101,11 +101,6 @@ class MockRobot:
         self.candidates[stage] = (list(poses), 0 if index is None else index)
         return index
 
-    def first_feasible(self, stage: str, poses: list[np.ndarray]) -> np.ndarray:
-        """The best-ranked candidate the robot's planner accepts (the first if none is)."""
-        index = self.feasible_index(stage, poses)
-        return poses[0 if index is None else index]
-
     def _after(self, result: StageResult, stage: str) -> StageResult:
         self.step += 1
         if self.config.image_dir:

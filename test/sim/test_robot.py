@@ -15,7 +15,8 @@ def test_each_step_saves_a_view_and_the_candidates_it_chose_from(tmp_path):
         good = robot.episode.expert_pick_pose(rng=np.random.default_rng(0))
         far_away = np.eye(4)
         far_away[:3, 3] = [5.0, 5.0, 5.0]
-        chosen = robot.first_feasible("pick", [far_away, good])
+        candidates = [far_away, good]
+        chosen = candidates[robot.feasible_index("pick", candidates)]
         np.testing.assert_array_equal(chosen, good)  # the planner refused the first
         assert robot.pick(chosen).success
         assert (tmp_path / "seed3_1_pick.png").exists()
