@@ -12,6 +12,8 @@ Imports no ROS, no simulator. Design and trade-offs: :mod:`edf_ros.model._edf`
 :mod:`._neighbors`, :mod:`._wigner`. Speed: ``python -m edf_ros.model.benchmark``.
 """
 
+# first: e3nn imported without start-up costs edf_ros does not use (see the module)
+from edf_ros.model import _e3nn_startup  # noqa: F401, I001
 from edf_ros.model._checkpoint import (
     CHECKPOINT_FORMAT_VERSION,
     CheckpointError,
