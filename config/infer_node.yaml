@@ -12,6 +12,12 @@ infer_node:
     torch_threads: 0          # 0: one per available core, less one (see InferenceConfig)
     reach_min: [-0.5, -0.5, -0.01]   # the robot's reachable box for the gripper origin
     reach_max: [0.5, 0.5, 0.9]       # (the mock robot's); [] and [] for no limit
+    # the gripper's body, kept above the reach box's floor at place (x, y, z per point,
+    # gripper frame): the mock robot's palm corners and fingers (edf_ros.sim.gripper.body_points)
+    gripper_points_m: [0.015, 0.05, -0.05,  0.015, 0.05, -0.07,  0.015, -0.05, -0.05,
+                       0.015, -0.05, -0.07,  -0.015, 0.05, -0.05,  -0.015, 0.05, -0.07,
+                       -0.015, -0.05, -0.05,  -0.015, -0.05, -0.07,  0.0, 0.05, 0.0,
+                       0.0, 0.05, -0.05,  0.0, -0.05, 0.0,  0.0, -0.05, -0.05]
     perception:               # how clouds sent inside service requests are processed
       planning_frame: world
       gripper_frame: gripper

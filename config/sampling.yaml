@@ -34,6 +34,14 @@ default: &default
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262       # 15 deg
+  # place: keep the held object's query points and the gripper's body above the reach
+  # box's floor (energy + this x depth^2, cm; SamplerConfig.floor_weight). Without it the
+  # bottle's best places stood it under the table or upside down through the plate, the
+  # planner refused them, and the first it took lay 12-37 places down the list. Bottle
+  # `full`, validation seeds 300000-300159: 78 of 160 against 70 (13 gained, 5 lost; the
+  # same 108 picks). A first version (6 gripper points): bowl 58 of 60 either way, mug 42
+  # against 43 of 60.
+  floor_weight: 1.0
 
 # `default`, with the candidate starts ranked on the 8 heaviest query points (place; the
 # chains then run on all 24). Mug scene, place median 1.25 -> 1.11 s (ranking 0.32 ->
@@ -66,6 +74,7 @@ paper:
   refine_translation_lr: 0.002
   merge_translation_m: 0.01
   merge_angle_rad: 0.262
+  floor_weight: 1.0            # not the paper's: the robot's floor, as in `default`
 
 # Short-run chains for the MCMC training estimator (TrainConfig.estimator: mcmc).
 train_mcmc:

@@ -7,6 +7,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from edf_ros.model import field_kernel_enabled, load_kernels
@@ -56,10 +57,16 @@ class InferenceConfig:
     frame, metres); poses are sampled only inside it. Empty: no limit."""
     reach_max: tuple[float, ...] = ()
     """Upper corner of that box."""
+    gripper_points_m: tuple[float, ...] = ()
+    """Points of the gripper's body in its own frame (metres), flattened x, y, z per
+    point: at place they stay above the reach box's floor with the held object
+    (``SamplerConfig.floor_weight``). Empty: the held object's points only."""
 
     def __post_init__(self) -> None:
         if len(self.reach_min) != len(self.reach_max) or len(self.reach_min) not in (0, 3):
             raise ValueError("reach_min and reach_max must both be empty or both [x, y, z]")
+        if len(self.gripper_points_m) % 3:
+            raise ValueError("gripper_points_m must hold x, y, z for every point")
         if not self.task and not self.checkpoint_dir:
             raise ValueError("set task (for the shipped models) or checkpoint_dir")
         if self.num_samples < 0 or self.max_pending < 0 or self.torch_threads < 0:
@@ -122,7 +129,8 @@ def load_policy(config: InferenceConfig) -> EDFPolicy:
     except ValueError as error:
         raise PolicyError(f"sampling schedule '{config.sampler}': {error}") from error
     reach_box = (config.reach_min, config.reach_max) if config.reach_min else None
-    policy = EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box)
+    gripper = np.reshape(config.gripper_points_m, (-1, 3))
+    policy = EDFPolicy.from_checkpoint_dir(directory, sampler, reach_box, gripper)
     if field_kernel_enabled():
         load_kernels()  # built now if they must be (once, ~30 s each), not in a request
     return policy

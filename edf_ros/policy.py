@@ -23,7 +23,7 @@ from edf_ros.model import CheckpointError, EDFModel, load_checkpoint
 from edf_ros.paths import config_path
 from edf_ros.sampling import SamplerConfig, pose_box, sample_poses
 
-__all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError", "sampling_starts"]
+__all__ = ["STAGES", "EDFPolicy", "PoseCandidates", "PolicyError", "floor_cost", "sampling_starts"]
 
 STAGES = ("pick", "place")
 
@@ -38,7 +38,8 @@ class PoseCandidates:
 
     Attributes:
         poses: (K, 4, 4) gripper poses in the scene's frame.
-        energies: (K,) energies (lower is better).
+        energies: (K,) energies (lower is better), at place with the floor's cost
+            added where it applies (``SamplerConfig.floor_weight``).
         counts: (K,) sampler chains that ended at each pose.
         frame_id: the scene's frame.
         timings: seconds per step: encode_scene, encode_grasp, mh, langevin, refine,
@@ -74,6 +75,23 @@ def sampling_starts(model, scene, grasp, sampler: SamplerConfig, generator, pool
     return starts, pairs
 
 
+def floor_cost(poses: torch.Tensor, points_m: torch.Tensor, floor_z: float, weight: float):
+    """(B,) ``weight`` times the sum of the squared depths (cm) below ``floor_z`` of
+    ``points_m`` (K, 3; the pose's own frame) carried by ``poses`` (B, 4, 4)."""
+    heights = poses[:, 2, :3] @ points_m.to(poses.dtype).T + poses[:, 2, 3:4]
+    depth_cm = torch.relu(floor_z - heights) * 100.0
+    return weight * depth_cm.square().sum(-1)
+
+
+def _points_array(points, name: str) -> np.ndarray | None:
+    if points is None or len(points) == 0:
+        return None
+    array = np.asarray(points, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3 or not np.isfinite(array).all():
+        raise PolicyError(f"{name} must be finite (K, 3) points, got shape {array.shape}")
+    return array
+
+
 class EDFPolicy:
     """Pick and/or place models with the schedule that samples them.
 
@@ -87,7 +105,12 @@ class EDFPolicy:
             gripper origin (planning frame, metres): poses are only sampled inside it
             (intersected with the scene's grown box). The energy of a flat surface cannot
             tell its two sides apart (a rotation maps a flat patch onto itself with its
-            normal flipped), so without it chains can settle under the table.
+            normal flipped), so without it chains can settle under the table. Its floor
+            (``low[2]``) also bounds the held object and the gripper's body at place
+            (``SamplerConfig.floor_weight``).
+        gripper_points_m: (K, 3) points of the gripper's body in its own frame (metres),
+            kept above the reach box's floor at place with the held object's query points;
+            None: the held object's only.
     """
 
     def __init__(
@@ -96,6 +119,7 @@ class EDFPolicy:
         sampler: SamplerConfig,
         init_margin_m: float = 0.05,
         reach_box: tuple | None = None,
+        gripper_points_m=None,
     ) -> None:
         unknown = set(models) - set(STAGES)
         if unknown:
@@ -108,6 +132,7 @@ class EDFPolicy:
             model.eval().requires_grad_(False)
         self.models, self.sampler, self.init_margin_m = models, sampler, init_margin_m
         self.reach_box = reach_box
+        self.gripper_points_m = _points_array(gripper_points_m, "gripper_points_m")
 
     @classmethod
     def from_checkpoint_dir(
@@ -115,6 +140,7 @@ class EDFPolicy:
         directory: str | os.PathLike,
         sampler: SamplerConfig | None = None,
         reach_box: tuple | None = None,
+        gripper_points_m=None,
     ) -> EDFPolicy:
         """Load ``pick.pt`` and ``place.pt`` from ``directory`` (at least one must exist).
 
@@ -134,7 +160,28 @@ class EDFPolicy:
                     raise PolicyError(f"cannot load {path}: {error}") from error
         if not models:
             raise PolicyError(f"{directory} holds neither pick.pt nor place.pt")
-        return cls(models, sampler or load_sampler_config(), reach_box=reach_box)
+        return cls(
+            models,
+            sampler or load_sampler_config(),
+            reach_box=reach_box,
+            gripper_points_m=gripper_points_m,
+        )
+
+    def _floor_term(self, stage: str, reach, grasp_encoding):
+        """``(poses, energies) -> energies`` plus the floor's cost (see
+        ``SamplerConfig.floor_weight``): place with a reach box only, else unchanged."""
+        weight = self.sampler.floor_weight
+        if stage != "place" or reach is None or weight == 0:
+            return lambda poses, energies: energies
+        floor_z = float(reach[0][2])
+        points = grasp_encoding.query_points_m.detach()
+        if self.gripper_points_m is not None:
+            points = torch.cat((points, torch.as_tensor(self.gripper_points_m).to(points)))
+
+        def with_floor(poses: torch.Tensor, energies: torch.Tensor) -> torch.Tensor:
+            return energies + floor_cost(poses, points, floor_z, weight)
+
+        return with_floor
 
     def _model_for(self, stage: str, scene: PointCloud, grasp: PointCloud | None):
         if stage not in STAGES:
@@ -200,20 +247,22 @@ class EDFPolicy:
         if scene_encoding.num_points == 0:
             raise PolicyError("the scene cloud has no points after downsampling")
 
+        reach = reach_box if reach_box is not None else self.reach_box
+        floor = self._floor_term(stage, reach, grasp_encoding)
+
         def energy(poses: torch.Tensor) -> torch.Tensor:
-            return model.energy(poses, scene_encoding, grasp_encoding)
+            return floor(poses, model.energy(poses, scene_encoding, grasp_encoding))
 
         # the candidate starts are ranked on a cheaper query set: the first grid's, and of
         # it only the heaviest start_query_points (0: all)
         ranking_grasp = grasp_encoding.first_grid().heaviest(self.sampler.start_query_points)
 
         def start_energy(poses: torch.Tensor) -> torch.Tensor:
-            return model.energy(poses, scene_encoding, ranking_grasp)
+            return floor(poses, model.energy(poses, scene_encoding, ranking_grasp))
 
         low, high = pose_box(
             scene.xyz, self.init_margin_m, grasp.xyz if stage == "place" else None
         )
-        reach = reach_box if reach_box is not None else self.reach_box
         if reach is not None:
             low = np.maximum(low, np.asarray(reach[0], dtype=float))
             high = np.minimum(high, np.asarray(reach[1], dtype=float))

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["StageOutcome", "TrialResult", "run_trial", "run_trials"]
+__all__ = ["StageOutcome", "TrialResult", "gripper_points", "run_trial", "run_trials"]
 
 
 @dataclass
@@ -257,6 +257,15 @@ def save_poses_image(outcome: StageOutcome, path: Path, title: str) -> None:
 _WORKER = {}
 
 
+def gripper_points(sim_config=None) -> np.ndarray:
+    """The simulated gripper's body points, which the policy keeps above the reach box's
+    floor at place (as infer_node takes them from its parameters)."""
+    from edf_ros.sim import SimConfig
+    from edf_ros.sim.gripper import body_points
+
+    return body_points((sim_config or SimConfig()).gripper)
+
+
 def _init_worker(checkpoint_dir, sampler_name, sim_config):
     """Load the worker's policy. A failure is kept and raised by the first trial, so the
     pool reports it to the caller: an initializer that raises gets its worker replaced,
@@ -270,7 +279,9 @@ def _init_worker(checkpoint_dir, sampler_name, sim_config):
     _WORKER["sim_config"] = sim_config
     try:
         sampler = load_sampler_config(sampler_name)
-        _WORKER["policy"] = EDFPolicy.from_checkpoint_dir(checkpoint_dir, sampler)
+        _WORKER["policy"] = EDFPolicy.from_checkpoint_dir(
+            checkpoint_dir, sampler, gripper_points_m=gripper_points(sim_config)
+        )
     except PolicyError as error:
         _WORKER["error"] = error
     except ValueError as error:  # the schedule's config

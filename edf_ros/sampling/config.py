@@ -84,6 +84,14 @@ class SamplerConfig:
     """Rotation noise of the basin samples, radians."""
     basin_translation_std_m: float = 0.003
     """Translation noise of the basin samples, metres."""
+    floor_weight: float = 0.0
+    """Place, where a reach box is given: the energy rises by this times the squared depth
+    (cm) below the box's floor of every query point of the held object and every point of
+    the gripper's body (:class:`edf_ros.policy.EDFPolicy`'s ``gripper_points_m``), so the
+    chains keep what the robot holds, and the robot itself, above the table. A cloud shows
+    surfaces only: under the table is as empty as the air above it, and a plate seen from
+    below looks as it does from above, so without it the lowest place energies stood the
+    bottle under the table or upside down through the plate. 0: off."""
 
     def __post_init__(self) -> None:
         counts = (
@@ -112,3 +120,5 @@ class SamplerConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.floor_weight >= 0:
+            raise ValueError(f"floor_weight must be >= 0, got {self.floor_weight!r}")

@@ -25,7 +25,7 @@ import pybullet as pb
 
 from edf_ros.sim.world import SimWorld, matrix_to_pose, pose_to_matrix
 
-__all__ = ["Gripper", "GripperConfig"]
+__all__ = ["Gripper", "GripperConfig", "body_points"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,25 @@ class GripperConfig:
         for name in self.__dataclass_fields__:
             if not getattr(self, name) > 0:
                 raise ValueError(f"gripper {name} must be > 0, got {getattr(self, name)}")
+
+
+def body_points(config: GripperConfig) -> np.ndarray:
+    """(12, 3) the open gripper's outer corners, gripper frame, metres: the palm box's
+    eight and each finger's outer face at its tip and root. What a planner keeps above the
+    table (``edf_ros.policy.EDFPolicy``'s ``gripper_points_m``)."""
+    g = config
+    half_open = g.max_opening_m / 2
+    # the palm box as Gripper builds it: centre and half sizes
+    palm_z = -g.finger_length_m - g.palm_depth_m / 2
+    half_x, half_y = g.finger_width_m / 2 + 0.005, half_open + g.finger_thickness_m
+    palm = [
+        (sx * half_x, sy * half_y, palm_z + sz * g.palm_depth_m / 2)
+        for sx in (1, -1)
+        for sy in (1, -1)
+        for sz in (1, -1)
+    ]
+    fingers = [(0.0, side * half_y, z) for side in (1, -1) for z in (0.0, -g.finger_length_m)]
+    return np.array(palm + fingers)
 
 
 class Gripper:
