@@ -91,7 +91,10 @@ place_plate: &place_plate
   restarts:
     count: 2
     sampler: default
-    reach_min: [-0.5, -0.5, -0.01]   # the mock robot's reach (infer_node.yaml), as at inference
+    # the mock robot's reach (infer_node.yaml), as at inference; its floor bounds the held
+    # object as well (sampling.yaml's floor_weight), not the gripper, which training does
+    # not know (the shipped fits were sampled before the floor, in session 21)
+    reach_min: [-0.5, -0.5, -0.01]
     reach_max: [0.5, 0.5, 0.9]
     place_radius_cm: 2.0
 
