@@ -39,8 +39,8 @@ default: &default
   # bottle's best places stood it under the table or upside down through the plate, the
   # planner refused them, and the first it took lay 12-37 places down the list. Bottle
   # `full`, validation seeds 300000-300159: 78 of 160 against 70 (13 gained, 5 lost; the
-  # same 108 picks). A first version (6 gripper points): bowl 58 of 60 either way, mug 42
-  # against 43 of 60.
+  # same 108 picks); weight 0.3: 73, 3.0: 79. A first version (6 gripper points): bowl 58
+  # of 60 either way, mug 42 against 43 of 60.
   floor_weight: 1.0
 
 # `default`, with the candidate starts ranked on the 8 heaviest query points (place; the
