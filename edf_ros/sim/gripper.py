@@ -60,22 +60,30 @@ class GripperConfig:
                 raise ValueError(f"gripper {name} must be > 0, got {getattr(self, name)}")
 
 
+def palm_box(config: GripperConfig) -> tuple[list[float], float]:
+    """The palm's box: its half sizes (x, y, z) and its centre's z, gripper frame, metres."""
+    g = config
+    half = [
+        g.finger_width_m / 2 + 0.005,
+        g.max_opening_m / 2 + g.finger_thickness_m,
+        g.palm_depth_m / 2,
+    ]
+    return half, -g.finger_length_m - g.palm_depth_m / 2
+
+
 def body_points(config: GripperConfig) -> np.ndarray:
     """(12, 3) the open gripper's outer corners, gripper frame, metres: the palm box's
     eight and each finger's outer face at its tip and root. What a planner keeps above the
     table (``edf_ros.policy.EDFPolicy``'s ``gripper_points_m``)."""
-    g = config
-    half_open = g.max_opening_m / 2
-    # the palm box as Gripper builds it: centre and half sizes
-    palm_z = -g.finger_length_m - g.palm_depth_m / 2
-    half_x, half_y = g.finger_width_m / 2 + 0.005, half_open + g.finger_thickness_m
+    (half_x, half_y, half_z), palm_z = palm_box(config)
     palm = [
-        (sx * half_x, sy * half_y, palm_z + sz * g.palm_depth_m / 2)
+        (sx * half_x, sy * half_y, palm_z + sz * half_z)
         for sx in (1, -1)
         for sy in (1, -1)
         for sz in (1, -1)
     ]
-    fingers = [(0.0, side * half_y, z) for side in (1, -1) for z in (0.0, -g.finger_length_m)]
+    tips_and_roots = (0.0, -config.finger_length_m)
+    fingers = [(0.0, side * half_y, z) for side in (1, -1) for z in tips_and_roots]
     return np.array(palm + fingers)
 
 
@@ -88,12 +96,7 @@ class Gripper:
         self.world, self.config = world, config
         c, g = world.client, config
         half_open = g.max_opening_m / 2
-        palm_half = [
-            g.finger_width_m / 2 + 0.005,
-            half_open + g.finger_thickness_m,
-            g.palm_depth_m / 2,
-        ]
-        palm_z = -g.finger_length_m - g.palm_depth_m / 2
+        palm_half, palm_z = palm_box(g)
         finger_half = [g.finger_width_m / 2, g.finger_thickness_m / 2, g.finger_length_m / 2]
         grey, dark = [0.6, 0.6, 0.65, 1], [0.25, 0.25, 0.3, 1]
         palm_col = c.createCollisionShape(
