@@ -76,6 +76,47 @@ def diagnose_failures(results: list[TrialResult], stage: str) -> dict | None:
     }
 
 
+# the target's start pose, by its axis from straight up (TrialResult.start_tilt_deg)
+START_POSES = (
+    ("standing", 0.0, 45.0),
+    ("on its side", 45.0, 135.0),
+    ("upside down", 135.0, 180.1),
+)
+
+
+def start_pose(result: TrialResult) -> str | None:
+    """``standing``, ``on its side`` or ``upside down``, ``on the table`` or ``on a
+    support``; None where the trial did not record its start."""
+    if result.start_tilt_deg is None:
+        return None
+    name = next(n for n, low, high in START_POSES if low <= result.start_tilt_deg < high)
+    return f"{name}, on a support" if result.on_support else f"{name}, on the table"
+
+
+def by_start_pose(results: list[TrialResult]) -> list[dict]:
+    """Pick and total success per start pose (in :data:`START_POSES` order, the table
+    before a support): in ``pose`` and ``full`` the target may lie on its side or stand
+    on a support, and the rates differ by far more than the intervals."""
+    groups: dict[str, list[TrialResult]] = defaultdict(list)
+    for result in results:
+        pose = start_pose(result)
+        if pose is not None:
+            groups[pose].append(result)
+    order = [n for n, _, _ in START_POSES]
+    rows = []
+    for pose in sorted(groups, key=lambda p: (order.index(p.split(",")[0]), "support" in p)):
+        members = groups[pose]
+        picks = sum(r.pick_success for r in members)
+        rows.append(
+            {
+                "start_pose": pose,
+                "pick": _rate(picks, len(members)),
+                "total": _rate(sum(r.success for r in members), len(members)),
+            }
+        )
+    return rows
+
+
 def summarize(results: list[TrialResult]) -> dict:
     """Pick, place (given a successful pick) and total success, median times, failure
     reasons, and the ``diagnose`` counts where recorded."""
@@ -98,6 +139,7 @@ def summarize(results: list[TrialResult]) -> dict:
             "place": sum(r.place_replans > 0 for r in results),
         },
         "diagnosis": {stage: d for stage, d in diagnosis.items() if d is not None},
+        "by_start_pose": by_start_pose(results),
     }
 
 
@@ -124,6 +166,18 @@ def _diagnosis_lines(summary: dict) -> list[str]:
             f"| {stage} | {d['failures']} | {d['sampler']} | {d['model']} | {d['no_expert']} |"
         )
     return lines
+
+
+def _start_pose_lines(summary: dict) -> list[str]:
+    rows = summary.get("by_start_pose") or []
+    if len(rows) < 2:  # one start pose for every trial says nothing the totals do not
+        return []
+    return [
+        "",
+        "| target's start pose | pick [95% CI] | total [95% CI] |",
+        "|---|---|---|",
+        *[f"| {r['start_pose']} | {_cell(r['pick'])} | {_cell(r['total'])} |" for r in rows],
+    ]
 
 
 def _replan_lines(header: dict, summary: dict) -> list[str]:
@@ -159,6 +213,7 @@ def write_report(out_dir: Path, header: dict, results: list[TrialResult]) -> dic
         f"{_cell(summary['pick'])} |",
         f"| place (given pick) | {_cell(summary['place'])} |",
         f"| **total** | **{_cell(summary['total'])}** |",
+        *_start_pose_lines(summary),
         "",
         f"Median inference time, pick / place: {time_text}.",
         *_replan_lines(header, summary),

@@ -60,6 +60,11 @@ class TrialResult:
     """How many times the planner asked for new pick poses (it accepted none before)."""
     place_replans: int = 0
     """The same for the place."""
+    start_tilt_deg: float | None = None
+    """The target's axis from straight up as the scene settled, before the pick (0:
+    upright, 90: on its side; None: not recorded, as in reports before 2026-12-22)."""
+    on_support: bool | None = None
+    """Whether the target started on a support block rather than on the table."""
 
     @property
     def success(self) -> bool:
@@ -110,6 +115,7 @@ def run_trial(
     from edf_ros.sim import Episode
 
     with Episode(task, scenario, seed, sim_config) as episode:
+        tilt_deg = episode.target_tilt_deg()
         if expert_pick:
             pick = _expert_pick(episode, seed)
         else:
@@ -152,6 +158,8 @@ def run_trial(
         place.detail,
         pick.replans,
         place.replans,
+        tilt_deg,
+        episode.scene.support_height_m > 0,
     )
 
 

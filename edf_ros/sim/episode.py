@@ -134,6 +134,12 @@ class Episode:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def target_tilt_deg(self) -> float:
+        """The target's axis (its frame's z: a bottle's cap, a mug's or bowl's opening)
+        from straight up now, degrees: 0 standing, 90 on its side, 180 upside down."""
+        axis_z = float(self.world.object_pose(TARGET)[2, 2])
+        return float(np.degrees(np.arccos(np.clip(axis_z, -1.0, 1.0))))
+
     # ------------------------------------------------------------ observations
 
     def observe_scene(self) -> PointCloud:

@@ -1,5 +1,6 @@
 """The evaluation runner and its report, with stand-in policies (no trained model needed)."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -268,3 +269,47 @@ def test_a_stage_samples_again_while_the_planner_accepts_none_of_its_poses():
     at_once = SequencePolicy([far_away, grasp])
     assert run_trial(at_once, "mug", "upright", seed=3).pick_replans == 0
     assert len(at_once.seeds) == 1
+
+
+def test_report_splits_success_by_the_targets_start_pose(tmp_path):
+    def trial(seed, pick, place, tilt, support=False):
+        return TrialResult(
+            seed, pick, "" if pick else "dropped", place, "" if place else "fell",
+            0.2, 0.3, None, None, start_tilt_deg=tilt, on_support=support,
+        )  # fmt: skip
+
+    results = [
+        trial(0, True, True, 0.4),
+        trial(1, True, False, 12.0),
+        trial(2, False, False, 88.0),
+        trial(3, True, True, 91.0, support=True),
+        trial(4, False, False, 93.0),
+        trial(5, True, True, 178.0),
+    ]
+    rows = {row["start_pose"]: row for row in summarize(results)["by_start_pose"]}
+    side, stand = "on its side, on the table", "standing, on the table"
+    assert list(rows) == [stand, side, "on its side, on a support", "upside down, on the table"]
+    assert rows[stand]["pick"]["successes"] == 2 and rows[stand]["total"]["trials"] == 2
+    assert rows[side]["pick"]["successes"] == 0 and rows[side]["pick"]["trials"] == 2
+    assert rows["on its side, on a support"]["total"]["successes"] == 1
+    header = {"task": "bottle", "scenario": "full", "checkpoint": "c", "sampler": "default"}
+    write_report(tmp_path, {**header, "seeds": list(range(6))}, results)
+    text = (tmp_path / "report.md").read_text()
+    assert f"| {side} | 0.00 [0.00, 0.66] (0/2) | 0.00 [0.00, 0.66] (0/2) |" in text
+    # trials that did not record their start (reports before the field) give no split
+    old = [dataclasses.replace(r, start_tilt_deg=None) for r in results]
+    assert summarize(old)["by_start_pose"] == []
+    write_report(tmp_path, {**header, "seeds": list(range(6))}, old)
+    assert "start pose" not in (tmp_path / "report.md").read_text()
+
+
+def test_episode_reads_the_targets_tilt_as_the_scene_settled():
+    from edf_ros.sim import Episode, SimConfig
+
+    with Episode("bottle", "upright", 100000, SimConfig()) as episode:
+        assert episode.target_tilt_deg() < 5.0
+    tilts = []
+    for seed in range(100000, 100012):
+        with Episode("bottle", "pose", seed, SimConfig()) as episode:
+            tilts.append(episode.target_tilt_deg())
+    assert any(70 < t < 110 for t in tilts)  # some bottles lie on their side
