@@ -115,7 +115,7 @@ def run_trial(
     from edf_ros.sim import Episode
 
     with Episode(task, scenario, seed, sim_config) as episode:
-        tilt_deg = episode.target_tilt_deg()
+        tilt_deg, on_support = episode.target_tilt_deg(), episode.scene.support_height_m > 0
         if expert_pick:
             pick = _expert_pick(episode, seed)
         else:
@@ -159,7 +159,7 @@ def run_trial(
         pick.replans,
         place.replans,
         tilt_deg,
-        episode.scene.support_height_m > 0,
+        on_support,
     )
 
 
