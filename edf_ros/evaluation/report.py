@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import json
 import re
 from collections import Counter, defaultdict
@@ -76,41 +77,29 @@ def diagnose_failures(results: list[TrialResult], stage: str) -> dict | None:
     }
 
 
-# the target's start pose, by its axis from straight up (TrialResult.start_tilt_deg)
-START_POSES = (
-    ("standing", 0.0, 45.0),
-    ("on its side", 45.0, 135.0),
-    ("upside down", 135.0, 180.1),
-)
-
-
-def start_pose(result: TrialResult) -> str | None:
-    """``standing``, ``on its side`` or ``upside down``, ``on the table`` or ``on a
-    support``; None where the trial did not record its start."""
-    if result.start_tilt_deg is None:
-        return None
-    name = next(n for n, low, high in START_POSES if low <= result.start_tilt_deg < high)
-    return f"{name}, on a support" if result.on_support else f"{name}, on the table"
+# the target's start pose, by its axis from straight up (TrialResult.start_tilt_deg):
+# below the first bound standing, then on its side, above the second upside down
+START_POSES = ("standing", "on its side", "upside down")
+START_TILT_BOUNDS_DEG = (45.0, 135.0)
 
 
 def by_start_pose(results: list[TrialResult]) -> list[dict]:
-    """Pick and total success per start pose (in :data:`START_POSES` order, the table
-    before a support): in ``pose`` and ``full`` the target may lie on its side or stand
-    on a support, and the rates differ by far more than the intervals."""
-    groups: dict[str, list[TrialResult]] = defaultdict(list)
+    """Pick and total success per start pose (:data:`START_POSES`, each on the table, then
+    on a support), over the trials that recorded their start: in ``pose`` and ``full`` the
+    target may lie on its side or stand on a support, and the rates differ by far more
+    than the intervals."""
+    groups: dict[tuple[int, bool], list[TrialResult]] = defaultdict(list)
     for result in results:
-        pose = start_pose(result)
-        if pose is not None:
-            groups[pose].append(result)
-    order = [n for n, _, _ in START_POSES]
+        if result.start_tilt_deg is not None:
+            pose = bisect.bisect_right(START_TILT_BOUNDS_DEG, result.start_tilt_deg)
+            groups[pose, bool(result.on_support)].append(result)
     rows = []
-    for pose in sorted(groups, key=lambda p: (order.index(p.split(",")[0]), "support" in p)):
-        members = groups[pose]
-        picks = sum(r.pick_success for r in members)
+    for (pose, on_support), members in sorted(groups.items()):
+        where = "on a support" if on_support else "on the table"
         rows.append(
             {
-                "start_pose": pose,
-                "pick": _rate(picks, len(members)),
+                "start_pose": f"{START_POSES[pose]}, {where}",
+                "pick": _rate(sum(r.pick_success for r in members), len(members)),
                 "total": _rate(sum(r.success for r in members), len(members)),
             }
         )
@@ -169,7 +158,7 @@ def _diagnosis_lines(summary: dict) -> list[str]:
 
 
 def _start_pose_lines(summary: dict) -> list[str]:
-    rows = summary.get("by_start_pose") or []
+    rows = summary["by_start_pose"]
     if len(rows) < 2:  # one start pose for every trial says nothing the totals do not
         return []
     return [
