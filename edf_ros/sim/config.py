@@ -87,6 +87,14 @@ class ExecutionConfig:
             attached object as well as the arm (MoveIt's attached collision objects); the
             object is being put down, so it may touch and sink as deep as a place motion
             may stop short of its goal and still count as arrived (1 cm).
+        attach_held_object: once a pick has carried the object to the observation pose,
+            fix it to the gripper until the place releases it, as the paper's simulator
+            does (it attaches the object with a fixed constraint once both fingers touch
+            it). The fingers here are rigid boxes: a grasp a few degrees off a bottle
+            neck's axis touches it at two points, and the bottle pivoted 2-6 cm in the
+            carry to the place, where a real gripper's compliant pads hold it. The pick
+            is judged before, and the grasp cloud observed at that pose, so only the
+            carry changes. False: friction alone holds the object.
     """
 
     pregrasp_offset_m: float = 0.08
@@ -104,6 +112,7 @@ class ExecutionConfig:
     observe_height_m: float = 0.75
     grasp_target_penetration_m: float = 0.005
     place_object_penetration_m: float = 0.01
+    attach_held_object: bool = True
 
     def __post_init__(self) -> None:
         positive = (

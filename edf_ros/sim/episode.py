@@ -126,6 +126,8 @@ class Episode:
                 other.world.set_object_pose(name, self.world.object_pose(name))
         other.gripper.copy_state(self.gripper)
         other.holding = self.holding
+        if self.gripper.attached:
+            other.gripper.attach(TARGET)
         return other
 
     def __enter__(self) -> Episode:
@@ -467,6 +469,8 @@ class Episode:
         if self.gripper.fingers_touch(TARGET) == 0:
             self.holding = False
             return StageResult(False, "object slipped out of the gripper while carried")
+        if self.config.execution.attach_held_object:
+            self.gripper.attach(TARGET)  # the grasp observed is the grasp carried
         return StageResult(True)
 
     def _place(self, T) -> StageResult:
@@ -493,6 +497,7 @@ class Episode:
             if failure is not None:
                 return _with_place_notes(failure, grasps + [self._held_in_gripper()], intent)
         grasps.append(self._held_in_gripper())
+        self.gripper.detach()
         self.gripper.set_opening(self.config.gripper.max_opening_m)
         self.world.step(self.world.steps_for(0.4))
         self.holding = False

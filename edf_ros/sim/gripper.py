@@ -165,6 +165,7 @@ class Gripper:
             childFrameOrientation=quat,
         )
         self._target_opening = g.max_opening_m
+        self._attachment: int | None = None
         self.command(T_world_gripper)
         self.set_opening(g.max_opening_m)
 
@@ -213,6 +214,31 @@ class Gripper:
                 force=self.config.grip_force_n,
                 maxVelocity=0.2,
             )
+
+    @property
+    def attached(self) -> bool:
+        """Whether a body is fixed to the gripper (:meth:`attach`)."""
+        return self._attachment is not None
+
+    def attach(self, name: str) -> None:
+        """Fix body ``name`` to the gripper where it is now, until :meth:`detach`."""
+        self.detach()
+        client = self.world.client
+        palm = pose_to_matrix(*client.getBasePositionAndOrientation(self.body))
+        other = self.world.bodies[name]
+        held = pose_to_matrix(*client.getBasePositionAndOrientation(other))
+        position, quaternion = matrix_to_pose(np.linalg.inv(palm) @ held)
+        self._attachment = client.createConstraint(
+            self.body, -1, other, -1, pb.JOINT_FIXED, [0, 0, 0], position, [0, 0, 0],
+            parentFrameOrientation=quaternion,
+        )  # fmt: skip
+        client.changeConstraint(self._attachment, maxForce=self.config.move_force_n)
+
+    def detach(self) -> None:
+        """Undo :meth:`attach`; nothing when nothing is attached."""
+        if self._attachment is not None:
+            self.world.client.removeConstraint(self._attachment)
+            self._attachment = None
 
     def fingers_touch(self, name: str) -> int:
         """How many of the two fingers touch body ``name``."""

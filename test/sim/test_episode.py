@@ -1,5 +1,7 @@
 """Episodes: determinism, observations, failures that come back as results."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -161,6 +163,33 @@ def test_pick_checks_while_holding_refuse_without_dropping_the_object(ci_config)
         assert episode.execute_place(episode.expert_place_pose())
 
 
+def _carry_slip_mm(ci_config, attach: bool) -> tuple[float, bool, bool]:
+    """Pick a bottle with the demonstrator's grasp tilted 6 degrees about its x axis (the
+    pads then meet the neck at points, as the model's grasps do), turn the gripper 100
+    degrees and carry it 30 cm: how far the bottle moved in the grasp, whether it was
+    attached, and whether it was still attached after the place released it."""
+    execution = dataclasses.replace(ci_config.execution, attach_held_object=attach)
+    with Episode("bottle", "upright", 3, dataclasses.replace(ci_config, execution=execution)) as e:
+        T = e.expert_pick_pose(rng=np.random.default_rng(3))
+        T[:3, :3] = T[:3, :3] @ Rotation.from_euler("x", 6, degrees=True).as_matrix()
+        assert e.execute_pick(T)
+        attached, held = e.gripper.attached, e._held_in_gripper()
+        carried = e.gripper.pose()
+        carried[:3, :3] = carried[:3, :3] @ Rotation.from_euler("z", 100, degrees=True).as_matrix()
+        carried[0, 3] += 0.3
+        assert e._move(carried, allowed=set(), check_contacts=False) is None
+        slip = np.linalg.norm((np.linalg.inv(held) @ e._held_in_gripper())[:3, 3])
+        e.execute_place(e.expert_place_pose())
+        return 1000 * slip, attached, e.gripper.attached
+
+
+def test_the_held_object_is_attached_for_the_carry_and_released_at_the_place(ci_config):
+    slip_attached, attached, after_place = _carry_slip_mm(ci_config, attach=True)
+    slip_free, not_attached, _ = _carry_slip_mm(ci_config, attach=False)
+    assert attached and not after_place and not not_attached
+    assert slip_attached < 6.0 < 10.0 < slip_free, (slip_attached, slip_free)
+
+
 def test_a_failed_place_says_how_far_the_object_moved_in_the_grasp():
     observed = np.eye(4)
     before_final = np.eye(4)
@@ -252,7 +281,7 @@ def test_a_twin_answers_for_the_episode_without_touching_it():
             twin_pose = None
             if ask_twin:
                 with episode.twin() as twin:
-                    assert twin.holding
+                    assert twin.holding and twin.gripper.attached
                     twin_pose = twin.expert_place_poses()[0]
             pose = episode.expert_place_pose()
             result = episode.execute_place(pose)
