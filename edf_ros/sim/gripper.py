@@ -224,6 +224,7 @@ class Gripper:
         """Fix body ``name`` to the gripper where it is now, until :meth:`detach`."""
         self.detach()
         client = self.world.client
+        # both frames as pybullet's constraints take them: the bases' centres of mass
         palm = pose_to_matrix(*client.getBasePositionAndOrientation(self.body))
         other = self.world.bodies[name]
         held = pose_to_matrix(*client.getBasePositionAndOrientation(other))
