@@ -224,14 +224,13 @@ class Gripper:
         """Fix body ``name`` to the gripper where it is now, until :meth:`detach`."""
         self.detach()
         client = self.world.client
-        # both frames as pybullet's constraints take them: the bases' centres of mass
-        palm = pose_to_matrix(*client.getBasePositionAndOrientation(self.body))
-        other = self.world.bodies[name]
-        held = pose_to_matrix(*client.getBasePositionAndOrientation(other))
-        position, quaternion = matrix_to_pose(np.linalg.inv(palm) @ held)
+        # base poses (centres of mass), the frames pybullet's constraints take
+        position, quaternion = matrix_to_pose(
+            np.linalg.inv(self.pose()) @ self.world.body_pose(name)
+        )
         self._attachment = client.createConstraint(
-            self.body, -1, other, -1, pb.JOINT_FIXED, [0, 0, 0], position, [0, 0, 0],
-            parentFrameOrientation=quaternion,
+            self.body, -1, self.world.bodies[name], -1, pb.JOINT_FIXED, [0, 0, 0],
+            position, [0, 0, 0], parentFrameOrientation=quaternion,
         )  # fmt: skip
         client.changeConstraint(self._attachment, maxForce=self.config.move_force_n)
 
